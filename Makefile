@@ -59,6 +59,7 @@ setup: $(STAMPS)/apt $(STAMPS)/venv
 -include firmware/core.mk
 -include firmware/bench/bench.mk
 -include tests/tests.mk
+-include firmware/transport/transport.mk
 
 # ---- test --------------------------------------------------------------------
 # pytest's exit code 5 (no tests collected) is a failure here: a test command

@@ -1,0 +1,93 @@
+"""The `mecanum` command line.
+
+`main()` is a thin wrapper over `run(argv)`, which returns the exit code, so the command line is
+testable in-process. Sub-commands import what they need lazily: a missing optional component
+fails only when that sub-command is chosen.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from . import __version__
+
+
+class CliError(Exception):
+    """A failure the user can act on; printed as one sentence, exit code 2."""
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
+    result = run_demo(Path(args.out), profile=args.profile, duration_s=args.duration)
+    for line in result.summary_lines():
+        print(line)
+    return 0
+
+
+def _cmd_thesis(args: argparse.Namespace) -> int:
+    from .thesis import reproduce
+
+    produced = reproduce(Path(args.out))
+    for item in produced:
+        print(item)
+    print(f"{len(produced)} results of thesis chapter 2 written to {args.out}")
+    return 0
+
+
+def _cmd_profiles(args: argparse.Namespace) -> int:
+    from .profiles import available_profiles
+
+    for name in available_profiles():
+        print(name)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mecanum",
+        description="Host tools for the four-Mecanum-wheel robot controller.",
+    )
+    parser.add_argument("--version", action="version", version=f"mecanum {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    demo = sub.add_parser(
+        "demo",
+        help="simulate a figure-eight driven by minimum-energy voltages and plot it",
+    )
+    demo.add_argument("--out", default="build/demo", help="output directory (default: build/demo)")
+    demo.add_argument("--profile", default="kit-100mm", help="robot profile (default: kit-100mm)")
+    demo.add_argument(
+        "--duration", type=float, default=20.0, help="trajectory duration in seconds (default: 20)"
+    )
+    demo.set_defaults(func=_cmd_demo)
+
+    thesis = sub.add_parser("thesis", help="regenerate the results of thesis chapter 2")
+    thesis.add_argument("--out", default="build/thesis", help="output directory")
+    thesis.set_defaults(func=_cmd_thesis)
+
+    profiles = sub.add_parser("profiles", help="list the robot profiles in shared/profiles")
+    profiles.set_defaults(func=_cmd_profiles)
+    return parser
+
+
+def run(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (CliError, ValueError, FileNotFoundError) as exc:
+        print(f"mecanum {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+def main() -> None:
+    sys.exit(run())
+
+
+if __name__ == "__main__":
+    main()
