@@ -42,7 +42,7 @@ class DemoResult:
 
 
 def run_demo(out_dir: Path, profile: str = "kit-100mm", duration_s: float = 20.0,
-             rate_hz: float = 1000.0) -> DemoResult:
+             rate_hz: float = 200.0) -> DemoResult:
     """Simulate one figure-eight and write the run directory. Returns what was written."""
     import matplotlib
 
@@ -86,7 +86,7 @@ def run_demo(out_dir: Path, profile: str = "kit-100mm", duration_s: float = 20.0
     squeeze = 0.2 * np.max(np.abs(ff.voltages_v))
     naive = ff.voltages_v + squeeze * n_vec / np.max(np.abs(n_vec))
     naive_u2 = trapz(np.sum(naive ** 2, axis=1))
-    limit = robot.supply_limit_v if hasattr(robot, "supply_limit_v") else float("nan")
+    limit = float(robot.supply_voltage_limit_v)
 
     summary = {
         "profile": profile,
