@@ -41,7 +41,10 @@ Degrees of freedom = number of coordinates - number of constraints: 4, 3, 5, 4 f
 scenarios.  A *choice* of known wheel rates (as many as there are degrees of freedom) is
 *regular* at a state when the remaining rates and the body velocities follow uniquely;
 otherwise it is *singular*, either at every state (structurally, e.g. the four robot wheels in
-scenario 1) or only at particular states (e.g. the rod perpendicular to the trailer's axle...).
+scenario 1, or for particular parameters, e.g. scenario 4 with wheels 1, 2, 3, 6 known when
+``l cos(delta_6) + p sin(delta_6) = 0``) or only at particular states (e.g. scenario 1 with
+wheels 1, 2, 3, 5 known when the rod is perpendicular to the trailer's centre line,
+``cos(beta - theta) = 0``; docs/errata.md E26 lists them all for the thesis robot).
 :func:`TrailerSystem.choices` enumerates them all; :func:`TrailerSystem.solve` refuses a
 singular choice with a :class:`TrailerError` that names the wheels and says why.
 
@@ -432,17 +435,17 @@ class TrailerSystem:
             )
         return k
 
-    def _split(self, qa: np.ndarray, known: tuple[int, ...]) -> tuple[np.ndarray, list[int], list[int]]:
-        c = self.constraint_matrix(qa)
+    def _singular(self, qa: np.ndarray, known: tuple[int, ...], c: np.ndarray | None = None
+                  ) -> tuple[bool, np.ndarray, list[int]]:
+        """(singular?, row-scaled square system, unknown columns) of a choice at state qa."""
+        if c is None:
+            c = self.constraint_matrix(qa)
         kcols = [self.wheel_column(w) for w in known]
         ucols = [j for j in range(len(self.coordinates)) if j not in kcols]
-        return c, kcols, ucols
-
-    def _singular(self, qa: np.ndarray, known: tuple[int, ...]) -> tuple[bool, np.ndarray, list[int]]:
-        c, _, ucols = self._split(qa, known)
         cu = c[:, ucols]
         # Row scaling keeps the relative test meaningful whatever the units of l, p, R.
-        cu = cu / np.linalg.norm(cu, axis=1, keepdims=True)
+        norms = np.linalg.norm(cu, axis=1, keepdims=True)
+        cu = cu / np.where(norms > 0.0, norms, 1.0)
         sv = np.linalg.svd(cu, compute_uv=False)
         return bool(sv[-1] <= _SINGULAR_RTOL * sv[0]), cu, ucols
 
@@ -516,14 +519,15 @@ class TrailerSystem:
         qa = self._check_q(q)
         k = self._check_known(list(known_rates))
         rates = np.array([_finite(f"phi_{w}_dot", known_rates[w]) for w in k])
-        singular, cu_scaled, ucols = self._singular(qa, k)
+        c = self.constraint_matrix(qa)
+        singular, cu_scaled, ucols = self._singular(qa, k, c)
         if singular:
             everywhere = self.singular_everywhere(k)
             raise TrailerError(
                 f"known wheel rates {_wheels(k)} make scenario {self.scenario.value} singular: "
                 + self._reason(cu_scaled, ucols, everywhere)
             )
-        c, kcols, ucols = self._split(qa, k)
+        kcols = [self.wheel_column(w) for w in k]
         qd = np.zeros(len(self.coordinates))
         qd[kcols] = rates
         qd[ucols] = np.linalg.solve(c[:, ucols], -c[:, kcols] @ rates)
@@ -542,7 +546,10 @@ class TrailerSystem:
         known_rates maps each chosen wheel to a function of time returning its rate (rad/s).
         The trailer centre is integrated alongside from its own velocity dT/dt = dT/dq q_dot,
         an independent check of the rod length.  Raises TrailerError for a bad step, duration
-        or initial state, and when the choice becomes singular along the way (with the time).
+        or initial state, and when the choice is singular at a state where the integrator
+        evaluates it (with the time).  A fixed step can jump over a state singularity without
+        landing on it; near one the rates grow without bound, so check ``choices(q)`` along the
+        result (or the size of ``q_dot``) when the motion approaches one.
         """
         qa = self._check_q(q0)
         dur = _finite("duration_s", duration_s)
