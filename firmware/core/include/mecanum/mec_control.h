@@ -1,0 +1,140 @@
+/*
+ * mec_control.h - the control tick: reference, world-to-body, inverse kinematics, feedforward
+ * allocation, per-wheel rate PI with anti-windup, supply saturation, odometry, outputs.
+ *
+ * The controller is one struct owned by the caller (no globals, no allocation); the tick is a
+ * function of (controller state, inputs) to (new state, outputs). Stages of one tick:
+ *  1. reference: the trajectory evaluated at the current time (held when finished; zero
+ *     motion when idle), then time advances by one period;
+ *  2. world to body: nu = (Rot(-psi_ref) (x_dot, y_dot), psi_dot), body acceleration
+ *     a = Rot(-psi_ref) (x_ddot, y_ddot), omega_dot = psi_ddot;
+ *  3. inverse kinematics: rate_ref = K nu;
+ *  4. feedforward: minimum-energy torques and voltages (mec_alloc.h);
+ *  5. measured wheel rates from the count deltas of this period;
+ *  6. PI per wheel on rate_ref - rate_meas, added to the feedforward voltage;
+ *  7. supply saturation (null vector first, then one common scale), flags;
+ *  8. anti-windup by conditional integration: a wheel's integrator advances only when the
+ *     command was not saturated, or when its error drives the command back from the limit;
+ *     integrators are also clamped to the supply limit;
+ *  9. odometry update (mec_odometry.h) and slip flag;
+ * 10. outputs.
+ * When idle (no trajectory loaded, or after mec_control_stop) the voltages are zero and the
+ * integrators stay cleared; odometry still runs.
+ *
+ * Formats as in mec_fix.h: voltages Q15.16 V, wheel rates Q15.16 rad/s.
+ */
+#ifndef MECANUM_MEC_CONTROL_H
+#define MECANUM_MEC_CONTROL_H
+
+#include <stdint.h>
+
+#include "mecanum/mec_alloc.h"
+#include "mecanum/mec_geometry.h"
+#include "mecanum/mec_kinematics.h"
+#include "mecanum/mec_odometry.h"
+#include "mecanum/mec_status.h"
+#include "mecanum/mec_traj.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Bits of mec_ctl_output_t.flags. */
+enum mec_ctl_flags {
+    MEC_CTL_FLAG_SAT_NULL = 1u,      /* = MEC_ALLOC_SAT_NULL: null vector used against the limit */
+    MEC_CTL_FLAG_SAT_SCALED = 2u,    /* = MEC_ALLOC_SAT_SCALED: command scaled to the limit */
+    MEC_CTL_FLAG_TRAJ_DONE = 4u,     /* the trajectory has finished; the reference holds */
+    MEC_CTL_FLAG_SLIP = 8u,          /* |slip residual| above the slip threshold */
+    MEC_CTL_FLAG_ODOM_FAULT = 16u,   /* odometry refused this step's counts; voltages zeroed */
+    MEC_CTL_FLAG_IDLE = 32u,         /* no trajectory running: voltages zero */
+    MEC_CTL_FLAG_INTEG_HELD = 64u    /* anti-windup held at least one integrator */
+};
+
+enum mec_ctl_mode {
+    MEC_CTL_IDLE = 0,
+    MEC_CTL_RUN = 1
+};
+
+/* Inputs of one tick: raw encoder counters (a 16-bit counter in the low 16 bits). */
+typedef struct mec_ctl_input {
+    uint32_t enc_counts[MEC_WHEELS];
+} mec_ctl_input_t;
+
+/* Outputs of one tick. */
+typedef struct mec_ctl_output {
+    int32_t volt_q16[MEC_WHEELS];        /* motor voltages to apply, |.| <= supply limit */
+    int32_t volt_ff_q16[MEC_WHEELS];     /* feedforward voltages (before feedback, saturation) */
+    int32_t torque_ff_q20[MEC_WHEELS];   /* feedforward torques, Q11.20 N m */
+    int32_t rate_ref_q16[MEC_WHEELS];    /* reference wheel rates */
+    int32_t rate_meas_q16[MEC_WHEELS];   /* measured wheel rates (count delta / period) */
+    int32_t slip_q16_rad_s;              /* slip residual of the measured rates */
+    uint32_t flags;                      /* enum mec_ctl_flags */
+    mec_status_t status;                 /* the tick's return value */
+    mec_body_vel_t nu_ref;               /* body-frame reference velocity */
+    mec_body_acc_t acc_ref;              /* body-frame reference acceleration */
+    mec_traj_ref_t ref;                  /* world-frame reference */
+} mec_ctl_output_t;
+
+/*
+ * The controller. All fields are owned by the mec_control_* functions; read them freely
+ * (telemetry), write them only through the functions. Size: about 1.3 kB.
+ */
+typedef struct mec_ctl {
+    mec_robot_params_t params;
+    mec_geom_t geom;
+    mec_odom_t odom;
+    mec_traj_t traj;
+    int32_t integ_q24[MEC_WHEELS];   /* PI integrators, Q7.24 V */
+    int32_t mode;                    /* enum mec_ctl_mode */
+    uint32_t ticks;                  /* ticks since init (wraps) */
+    uint32_t sat_ticks;              /* monotonic: ticks with supply saturation */
+    uint32_t odom_faults;            /* monotonic: ticks whose counts odometry refused */
+} mec_ctl_t;
+
+/*
+ * Initialises *ctl from params: computes the geometry (mec_geom_compute), configures odometry
+ * and resets its pose to *pose (x, y in Q31.32 m, heading) with reference counts counts; mode
+ * idle. Returns MEC_OK, MEC_ERR_NULL, or a code of mec_geom_compute / mec_odom_configure
+ * (then *ctl is unchanged). Cost: that of mec_geom_compute; not for the tick or an interrupt.
+ */
+mec_status_t mec_control_init(mec_ctl_t *ctl, const mec_robot_params_t *params, const mec_pose_t *pose,
+                              const uint32_t counts[MEC_WHEELS]);
+
+/*
+ * Replaces the parameters atomically: the geometry and the odometry gains are recomputed into
+ * temporaries and committed only if both succeed; a refused set changes nothing. The pose, the
+ * trajectory and the integrators are kept. Same codes and cost as mec_control_init.
+ */
+mec_status_t mec_control_set_params(mec_ctl_t *ctl, const mec_robot_params_t *params);
+
+/*
+ * Loads a trajectory (mec_traj_load; the segment buffer must outlive the run) and starts it at
+ * the next tick; clears the integrators. On failure the controller keeps its previous mode and
+ * trajectory. Returns MEC_OK, MEC_ERR_NULL or a mec_traj_load code (*bad_index as there).
+ * Cost: that of mec_traj_load. Not for an interrupt.
+ */
+mec_status_t mec_control_start(mec_ctl_t *ctl, const mec_traj_point_t *start, const mec_traj_segment_t *segs,
+                               uint32_t count, uint32_t *bad_index);
+
+/* Idle: zero voltages from the next tick on, integrators cleared. Cannot fail (ctl non-NULL). */
+void mec_control_stop(mec_ctl_t *ctl);
+
+/*
+ * One control tick (one period). Fills *out completely and returns MEC_OK, or:
+ *   MEC_ERR_NULL          a pointer is NULL (nothing changes)
+ *   MEC_ERR_ODOM_DELTA, MEC_ERR_ODOM_STEP  odometry refused the counts: the pose holds, the
+ *                         voltages are zero for this tick, the integrators hold, the flag
+ *                         MEC_CTL_FLAG_ODOM_FAULT is set and odom_faults increments; the tick
+ *                         is otherwise complete (time advances), so the loop can continue.
+ * Cost: constant except at a segment switch (one segment computation, tens of thousands of
+ * instructions on Cortex-M0+); about 180 32x32->64 multiplies with odometry, two sin/cos and,
+ * only when saturated, one 64/32 division. May be called from the timer interrupt, provided
+ * nothing else uses *ctl meanwhile.
+ */
+mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl_output_t *out);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* MECANUM_MEC_CONTROL_H */

@@ -1,0 +1,152 @@
+/*
+ * mec_alloc.c - feedforward torques, motor voltages and supply saturation (contracts in
+ * mec_alloc.h).
+ *
+ * Overflow: every product is below 2^59 (|ff_acc|, |ff_cor| < 2^28 in Q24 and |ff_cen| < 2^30
+ * in Q30 are enforced by mec_geom_compute; the inputs are int32), so the sums stay inside
+ * int64 for any input.
+ */
+#include "mecanum/mec_alloc.h"
+
+#include "mec_ctl_fast.h"
+
+/* ---- torques and voltages ----------------------------------------------------------------- */
+
+void mec_alloc_torques(const mec_geom_t *geom, const mec_body_vel_t *nu, const mec_body_acc_t *acc,
+                       int32_t torque_q20[MEC_WHEELS])
+{
+    const int32_t w = nu->omega_q24_rad_s;
+    /* -h = -(omega z x v) = (omega v_y, -omega v_x) in Q20 m/s^2 and -omega^2 in Q14 (rad/s)^2,
+     * so that every term is a multiply-accumulate (ff_cen is Q30, so its term is Q44 too) */
+    const int32_t nhx = mec_ctl_rshr32_sat(mec_ctl_mul64(w, nu->vy_q24_m_s), 28u);
+    const int32_t nhy = mec_neg_sat_s32(mec_ctl_rshr32_sat(mec_ctl_mul64(w, nu->vx_q24_m_s), 28u));
+    const int32_t nw2 = -mec_ctl_rshr32_sat(mec_ctl_mul64(w, w), 34u); /* w^2 / 2^34 < 2^28 */
+    const int32_t ax = acc->ax_q20_m_s2;
+    const int32_t ay = acc->ay_q20_m_s2;
+    const int32_t al = acc->alpha_q20_rad_s2;
+    int i;
+    /* term by term over the wheels: four accumulators, one coefficient stream (fewer spills) */
+    int64_t s[MEC_WHEELS];
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        s[i] = mec_ctl_mul64(geom->ff_acc_q24[i][0], ax) + mec_ctl_mul64(geom->ff_acc_q24[i][1], ay);
+    }
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        s[i] += mec_ctl_mul64(geom->ff_acc_q24[i][2], al) + mec_ctl_mul64(geom->ff_cor_q24[i][0], nhx);
+    }
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        s[i] += mec_ctl_mul64(geom->ff_cor_q24[i][1], nhy) + mec_ctl_mul64(geom->ff_cen_q30[i], nw2);
+        torque_q20[i] = mec_ctl_rshr32_sat(s[i], 24u);
+    }
+}
+
+void mec_alloc_voltages(const mec_geom_t *geom, const int32_t torque_q20[MEC_WHEELS],
+                        const int32_t rate_q16[MEC_WHEELS], int32_t volt_q16[MEC_WHEELS])
+{
+    int i;
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        /* M / C_u: Q20 * Q20 = Q40; C_v/C_u phi_dot: Q24 * Q16 = Q40; both below 2^62 */
+        const int64_t s = mec_ctl_mul64(torque_q20[i], geom->inv_cu_q20) + mec_ctl_mul64(rate_q16[i], geom->kv_q24);
+        volt_q16[i] = mec_ctl_rshr32_sat(s, 24u);
+    }
+}
+
+/* ---- saturation ----------------------------------------------------------------------------- */
+
+static int32_t max_abs4(const int32_t u[MEC_WHEELS])
+{
+    int32_t m = 0;
+    int i;
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        const int32_t a = mec_abs_sat_s32(u[i]);
+        if (a > m) {
+            m = a;
+        }
+    }
+    return m;
+}
+
+/*
+ * min over alpha of max_i |U_i + alpha n_i|. Each wheel gives two lines in alpha,
+ * f_p = s_p U_p + |n_p| alpha (rising) and g_q = -s_q U_q - |n_q| alpha (falling), s = sign(n).
+ * Any rising line and any falling line cross at the value
+ *   v_pq = (s_p U_p |n_q| - s_q U_q |n_p|) / (|n_p| + |n_q|),
+ * a lower bound of the maximum for every alpha; by LP duality in one dimension the best pair
+ * attains it, at alpha_pq = -(s_p U_p + s_q U_q) / (|n_p| + |n_q|).
+ * The pair is chosen on the value rounded to Q16; alpha is then computed from it in full.
+ */
+static int32_t null_alpha_q16(const mec_geom_t *geom, const int32_t u[MEC_WHEELS])
+{
+    int32_t su[MEC_WHEELS];
+    int64_t best_v = INT64_MIN;
+    int32_t best_sum = 0;
+    int32_t best_inv = 0;
+    int p;
+    int q;
+    for (p = 0; p < MEC_WHEELS; ++p) {
+        su[p] = geom->null_neg[p] ? mec_neg_sat_s32(u[p]) : u[p];
+    }
+    for (p = 0; p < MEC_WHEELS; ++p) {
+        for (q = 0; q < MEC_WHEELS; ++q) {
+            /* Q16 * Q30 = Q46 -> Q16; then * Q24 = Q40 */
+            const int64_t num = mec_ctl_mul64(su[p], geom->null_abs_q30[q]) - mec_ctl_mul64(su[q], geom->null_abs_q30[p]);
+            const int64_t v = mec_ctl_mul64(mec_ctl_rshr32_sat(num, 30u), geom->sat_inv_q24[p][q]);
+            if ((p != q) && (v > best_v)) {
+                best_v = v;
+                best_sum = mec_add_sat_s32(su[p], su[q]);
+                best_inv = geom->sat_inv_q24[p][q];
+            }
+        }
+    }
+    /* Q16 * Q24 -> Q16 */
+    return mec_neg_sat_s32(mec_ctl_rshr32_sat(mec_ctl_mul64(best_sum, best_inv), 24u));
+}
+
+uint32_t mec_alloc_saturate(const mec_geom_t *geom, int32_t volt_q16[MEC_WHEELS], int32_t limit_q16)
+{
+    uint32_t flags = 0u;
+    int32_t m;
+    int i;
+
+    if (limit_q16 <= 0) {
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            volt_q16[i] = 0;
+        }
+        return MEC_ALLOC_SAT_NULL | MEC_ALLOC_SAT_SCALED;
+    }
+    m = max_abs4(volt_q16);
+    if (m <= limit_q16) {
+        return 0u;
+    }
+
+    {
+        const int32_t alpha = null_alpha_q16(geom, volt_q16);
+        int32_t shifted[MEC_WHEELS];
+        int32_t m2;
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            shifted[i] = mec_add_sat_s32(volt_q16[i], mec_ctl_rshr32_sat(mec_ctl_mul64(alpha, geom->null_q30[i]), 30u));
+        }
+        m2 = max_abs4(shifted);
+        /* rounding can make a tiny alpha useless; keep the command unless it really helps */
+        if (m2 < m) {
+            for (i = 0; i < MEC_WHEELS; ++i) {
+                volt_q16[i] = shifted[i];
+            }
+            m = m2;
+            flags |= MEC_ALLOC_SAT_NULL;
+        }
+    }
+
+    if (m > limit_q16) {
+        /* scale = limit / m < 1 in Q31, rounded down, and magnitudes rounded down: the result
+         * never exceeds the limit. The one division of the tick. */
+        const uint32_t scale_q31 = (uint32_t)(((uint64_t)(uint32_t)limit_q16 << 31) / (uint32_t)m);
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            const int32_t v = volt_q16[i];
+            const uint32_t mag = (v < 0) ? (uint32_t)0u - (uint32_t)v : (uint32_t)v;
+            const uint32_t out = (uint32_t)(((uint64_t)mag * scale_q31) >> 31);
+            volt_q16[i] = (v < 0) ? -(int32_t)out : (int32_t)out;
+        }
+        flags |= MEC_ALLOC_SAT_SCALED;
+    }
+    return flags;
+}

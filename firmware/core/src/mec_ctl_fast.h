@@ -1,0 +1,87 @@
+/*
+ * mec_ctl_fast.h - the few arithmetic primitives of the per-tick path, written for the
+ * instruction budget. Internal to the core (kinematics, allocation, trajectory evaluation,
+ * control); the general, fully saturating arithmetic is mec_fix.h.
+ *
+ * Why not mec_fix.h here: its helpers guard every argument (shift counts, saturation, the
+ * sign of a shifted value) and cost 10-20 instructions each; the tick has ~150 products and
+ * the callers already know their bounds (enforced once by mec_geom_compute and
+ * mec_traj_segment_check). These keep the same definitions (exact products, round to nearest
+ * with ties up) and are equally free of undefined and implementation-defined behaviour: the
+ * rounding shift works in uint64_t, where the shift is defined, and the result is taken modulo
+ * 2^32, which equals the signed result whenever that fits in int32_t (the caller's bound).
+ *
+ * Cortex-M0+ has no 32x32->64 multiply; the compiler calls a generic 64x64 helper (about 45
+ * instructions) for every product. mec_ctl_mul64 builds the exact product from four 16x16
+ * multiplies there instead (about 17 instructions); elsewhere it is one SMULL. Both give the
+ * same bits.
+ */
+#ifndef MECANUM_MEC_CTL_FAST_H
+#define MECANUM_MEC_CTL_FAST_H
+
+#include <stdint.h>
+
+#include "mecanum/mec_fix.h"
+
+/* The exact product from four 16x16 multiplies (the ARMv6-M form; tested on every host). */
+static inline int64_t mec_ctl_mul64_parts(int32_t a, int32_t b)
+{
+    /* a = ah 2^16 + al with ah signed, al in [0, 2^16): the three cross terms fit int32/uint32 */
+    const int32_t ah = mec_asr_s32(a, 16u);
+    const int32_t bh = mec_asr_s32(b, 16u);
+    const uint32_t al = (uint32_t)a & 0xFFFFu;
+    const uint32_t bl = (uint32_t)b & 0xFFFFu;
+    const int64_t mid = (int64_t)(ah * (int32_t)bl) + (int64_t)((int32_t)al * bh);
+    return (int64_t)(ah * bh) * 4294967296 + mid * 65536 + (int64_t)(al * bl);
+}
+
+static inline int64_t mec_ctl_mul64(int32_t a, int32_t b)
+{
+#if defined(__ARM_ARCH_6M__)
+    return mec_ctl_mul64_parts(a, b);
+#else
+    return (int64_t)a * (int64_t)b;
+#endif
+}
+
+/*
+ * round(x / 2^n) for n in [1, 63], when the caller knows the result fits int32_t.
+ * With u = x + 2^(n-1) taken modulo 2^64, u >> n is floor(u / 2^n) plus 2^(64-n) when u is
+ * negative; for n <= 32 that term vanishes modulo 2^32, above it is taken off.
+ */
+static inline int32_t mec_ctl_rshr32(int64_t x, uint32_t n)
+{
+    const uint64_t u = (uint64_t)x + ((uint64_t)1u << (n - 1u));
+    uint32_t r = (uint32_t)(u >> n);
+    if (n > 32u) {
+        r -= (uint32_t)((u >> 63) << (64u - n));
+    }
+    return mec_s32_from_u32(r);
+}
+
+/*
+ * round(x / 2^n) saturated to int32_t, n in [1, 63], for |x| < 2^62 (every caller's sums are
+ * below that by the bounds of mec_geom_compute). For n < 32 the result fits exactly when bits
+ * 31 + n .. 63 of x + 2^(n-1) are all equal, which the high word shows; from n = 32 on every
+ * such x fits.
+ */
+static inline int32_t mec_ctl_rshr32_sat(int64_t x, uint32_t n)
+{
+    if (n < 32u) {
+        const uint64_t y = (uint64_t)x + ((uint64_t)1u << (n - 1u));
+        const uint32_t hi = (uint32_t)(y >> 32);
+        const uint32_t top = hi >> (n - 1u);
+        if ((top != 0u) && (top != (0xFFFFFFFFu >> (n - 1u)))) {
+            return ((hi >> 31) != 0u) ? INT32_MIN : INT32_MAX;
+        }
+    }
+    return mec_ctl_rshr32(x, n);
+}
+
+/* a * b / 2^n rounded, result known to fit int32_t. */
+static inline int32_t mec_ctl_mulr(int32_t a, int32_t b, uint32_t n)
+{
+    return mec_ctl_rshr32(mec_ctl_mul64(a, b), n);
+}
+
+#endif /* MECANUM_MEC_CTL_FAST_H */

@@ -1,0 +1,35 @@
+"""The identity check: the host refuses a robot whose protocol hash differs from its own."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from . import definitions
+from .errors import DecodeError, ProtocolMismatchError
+
+__all__ = ["check_identity", "PROTOCOL_HASH_ERROR"]
+
+PROTOCOL_HASH_ERROR = 708  # MEC_ERROR_PROTO_HASH
+
+
+def check_identity(identity: Mapping[str, Any], host_hash32: int | None = None) -> str:
+    """Checks the fields of a decoded MEC_IDENTITY. Returns the firmware version "a.b.c".
+
+    Raises ProtocolMismatchError (code MEC_ERROR_PROTO_HASH) when the robot's protocol hash is
+    not the host's, with the sentence of that error code and both hashes, and DecodeError when
+    a field is missing.
+    """
+    try:
+        robot = int(identity["protocol_hash"])
+        version = f"{int(identity['version_major'])}.{int(identity['version_minor'])}.{int(identity['version_patch'])}"
+    except KeyError as exc:
+        raise DecodeError(f"MEC_IDENTITY misses field {exc.args[0]}") from None
+    host = definitions.protocol_hash32() if host_hash32 is None else host_hash32
+    if robot != host:
+        raise ProtocolMismatchError(
+            f"robot firmware {version} speaks protocol {robot:08x}, this host speaks {host:08x}: "
+            + definitions.describe_error(PROTOCOL_HASH_ERROR),
+            code=PROTOCOL_HASH_ERROR,
+        )
+    return version

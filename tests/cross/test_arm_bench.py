@@ -1,0 +1,117 @@
+"""The benchmark driver (mecanum.bench.firmware) and the report printer (mecanum.bench.report)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from mecanum.bench import firmware, report
+from mecanum.bench.arm import ArmRunner
+from mecanum.bench.inputs import SEGMENT_US
+
+ROOT = Path(__file__).resolve().parents[2]
+FIXED_M4 = ROOT / "build" / "bench" / "elf" / "cortex-m4" / "fixed.elf"
+
+
+# ---- measurement -------------------------------------------------------------------------
+
+def test_tick_counts_and_segment_switches() -> None:
+    if not FIXED_M4.is_file():
+        pytest.fail(f"{FIXED_M4} is missing: run `make bench-test-images`")
+    ticks = 2 * SEGMENT_US // 1000 + 5
+    stats = firmware.measure_ticks(FIXED_M4, "cortex-m4", firmware.FIXED_TICK,
+                                   firmware.FIXED_STAGES, ticks, flat=True)
+    # The segment index changes on the tick whose advance crosses a segment end.
+    assert stats.switch_ticks == [k for k in range(ticks) if (k + 1) * 1000 % SEGMENT_US == 0]
+    steady = [c for k, c in enumerate(stats.counts) if k not in stats.switch_ticks]
+    assert min(stats.counts[k] for k in stats.switch_ticks) > max(steady)
+    assert stats.steady_max() == max(steady)
+    # Every stage runs inside the tick; the flat profile of a steady tick adds up to it.
+    for name, counts in stats.stages.items():
+        assert all(0 < c < t for c, t in zip(counts, stats.counts)), name
+    assert sum(stats.flat.values()) == sum(steady)
+
+
+def test_tick_count_is_the_tick_function_alone() -> None:
+    if not FIXED_M4.is_file():
+        pytest.fail(f"{FIXED_M4} is missing: run `make bench-test-images`")
+    r = ArmRunner(FIXED_M4, "cortex-m4")
+    assert r.call("bench_setup", count=False, instruction_limit=10**9).r0_signed == 0
+    r.call("bench_plant")
+    res = r.call("bench_tick", track=[firmware.FIXED_TICK])
+    wrapper = res.instructions - res.inclusive[firmware.FIXED_TICK]
+    assert 0 < wrapper < 30, f"bench_tick adds {wrapper} instructions around the tick"
+
+
+def test_library_size_parses_size_totals(tmp_path: Path) -> None:
+    lib = ROOT / "build" / "arm" / "cortex-m4" / "libmeccore.a"
+    if not lib.is_file():
+        pytest.fail(f"{lib} is missing: run `make fw-arm`")
+    text, data, bss = firmware.library_size("arm-none-eabi-size", lib)
+    assert text > 1000 and data >= 0 and bss >= 0
+
+
+def test_firmware_cli_refuses_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        firmware.run(["--elf-dir", str(tmp_path), "--lib-dir", str(tmp_path),
+                      "--out", str(tmp_path / "f.json"), "--ticks", "0"])
+    assert "--ticks" in capsys.readouterr().err
+    assert firmware.run(["--elf-dir", str(tmp_path), "--lib-dir", str(tmp_path),
+                         "--out", str(tmp_path / "f.json")]) == 2
+    assert "missing" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="ticks"):
+        firmware.measure_ticks(FIXED_M4, "cortex-m4", firmware.FIXED_TICK, (), 0)
+
+
+# ---- report ------------------------------------------------------------------------------
+
+def _write(path: Path, figures: object) -> None:
+    path.write_text(json.dumps(figures))
+
+
+def test_report_prints_every_file_and_writes_markdown(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    _write(tmp_path / "a.json", [{"name": "tick m4", "value": 612, "unit": "instructions",
+                                  "command": "cmd one", "limit": 650, "pass": True}])
+    _write(tmp_path / "b.json", [{"name": "flash", "value": 29476, "unit": "bytes", "command": "size -t x"},
+                                 {"name": "ratio", "value": 0.25, "unit": "1", "command": "cmd | tee"}])
+    assert report.run([str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    for text in ("a.json", "b.json", "tick m4", "612", "<= 650 pass", "29,476", "0.25"):
+        assert text in out
+    md = (tmp_path / "report.md").read_text()
+    assert "`cmd one`" in md and "`cmd \\| tee`" in md and md.count("\n| ") == 4
+
+
+def test_report_strict_fails_on_a_missed_target(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _write(tmp_path / "a.json", [{"name": "tick", "value": 2900, "unit": "instructions",
+                                  "command": "c", "limit": 650, "pass": False}])
+    assert report.run([str(tmp_path)]) == 0
+    assert "FAIL" in capsys.readouterr().out
+    assert report.run([str(tmp_path), "--strict"]) == 1
+
+
+@pytest.mark.parametrize("content, message", [
+    ("{not json", "not valid JSON"),
+    ('{"name": "x"}', "JSON list"),
+    ('[{"name": "x", "value": 1, "unit": "b"}]', "missing command"),
+    ('[{"name": "", "value": 1, "unit": "b", "command": "c"}]', "name must be"),
+    ('[{"name": "x", "value": true, "unit": "b", "command": "c"}]', "value must be"),
+    ('[{"name": "x", "value": 1, "unit": "b", "command": "c", "pass": "yes"}]', "pass must be"),
+    ('[{"name": "x", "value": 1, "unit": "b", "command": "c", "limit": "650"}]', "limit must be"),
+    ("[]", "hold no figures"),
+])
+def test_report_refuses_malformed_figures(tmp_path: Path, content: str, message: str) -> None:
+    (tmp_path / "bad.json").write_text(content)
+    with pytest.raises(report.ReportError, match=message):
+        report.load_figures(tmp_path)
+    assert report.run([str(tmp_path)]) == 2
+
+
+def test_report_refuses_an_empty_or_missing_directory(tmp_path: Path) -> None:
+    with pytest.raises(report.ReportError, match="no \\*.json"):
+        report.load_figures(tmp_path)
+    with pytest.raises(report.ReportError, match="not a directory"):
+        report.load_figures(tmp_path / "nope")

@@ -1,0 +1,233 @@
+/*
+ * test_alloc.c - feedforward torques and voltages against the double-precision model of the
+ * conventions (inverse dynamics plus minimum-energy allocation, DC motor law), and the supply
+ * saturation against a brute-force double min-max over the null direction.
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <cmocka.h>
+
+#include "mecanum/mec_alloc.h"
+#include "test_geometry_model.h"
+
+static uint64_t rng = 0x13198A2E03707344u;
+static double urand(double lim)
+{
+    rng ^= rng >> 12;
+    rng ^= rng << 25;
+    rng ^= rng >> 27;
+    return ((double)((rng * 2685821657736338717u) >> 11) / 9007199254740992.0 * 2.0 - 1.0) * lim;
+}
+
+static int32_t q(double v, int frac)
+{
+    return (int32_t)lround(ldexp(v, frac));
+}
+
+typedef void (*robot_fn)(mec_robot_params_t *);
+
+static void check_feedforward(robot_fn robot, const char *name)
+{
+    mec_robot_params_t p;
+    mec_geom_t g;
+    model_t md;
+    double max_m = 0, max_u = 0;
+    int t;
+    robot(&p);
+    assert_int_equal(mec_geom_compute(&p, &g), MEC_OK);
+    model_build(&p, &md);
+    for (t = 0; t < 20000; ++t) {
+        const double sp = fabs(urand(3.0));
+        const double dir = urand(3.14159265358979323846);
+        double nu[3] = {sp * cos(dir), sp * sin(dir), urand(10.0)};
+        double acc[3] = {urand(5.0), urand(5.0), urand(30.0)};
+        double torque[4], volt[4];
+        mec_body_vel_t v;
+        mec_body_acc_t a;
+        int32_t rate[4], m16[4], u16[4];
+        int i;
+        v.vx_q24_m_s = q(nu[0], 24);
+        v.vy_q24_m_s = q(nu[1], 24);
+        v.omega_q24_rad_s = q(nu[2], 24);
+        a.ax_q20_m_s2 = q(acc[0], 20);
+        a.ay_q20_m_s2 = q(acc[1], 20);
+        a.alpha_q20_rad_s2 = q(acc[2], 20);
+        nu[0] = v.vx_q24_m_s / 16777216.0;
+        nu[1] = v.vy_q24_m_s / 16777216.0;
+        nu[2] = v.omega_q24_rad_s / 16777216.0;
+        acc[0] = a.ax_q20_m_s2 / 1048576.0;
+        acc[1] = a.ay_q20_m_s2 / 1048576.0;
+        acc[2] = a.alpha_q20_rad_s2 / 1048576.0;
+        model_alloc(&md, nu, acc, torque, volt);
+        mec_kin_inverse(&g, &v, rate);
+        mec_alloc_torques(&g, &v, &a, m16);
+        mec_alloc_voltages(&g, m16, rate, u16);
+        for (i = 0; i < 4; ++i) {
+            max_m = fmax(max_m, fabs(m16[i] / 1048576.0 - torque[i]));
+            max_u = fmax(max_u, fabs(u16[i] / 65536.0 - volt[i]));
+        }
+    }
+    print_message("%s: max |torque error| %.3g N m, max |voltage error| %.3g V\n", name, max_m, max_u);
+    assert_true(max_u < 1e-3); /* the requirement: 1 mV */
+    assert_true(max_m < 2e-6);
+}
+
+static void test_ff_thesis(void **s) { (void)s; check_feedforward(robot_thesis, "thesis"); }
+static void test_ff_kit(void **s) { (void)s; check_feedforward(robot_kit, "kit"); }
+static void test_ff_general(void **s) { (void)s; check_feedforward(robot_general, "general"); }
+
+/* Independent of the model's allocation formula: the torques for a pure forward acceleration,
+ * mapped back through K^T, give the rigid-body generalized force of the conventions. */
+static void test_generalized_force(void **state)
+{
+    mec_robot_params_t p;
+    mec_geom_t g;
+    model_t md;
+    mec_body_vel_t v = {0, 0, 0};
+    mec_body_acc_t a = {0, 0, 0};
+    int32_t m16[4];
+    double f[3] = {0, 0, 0};
+    int i, j;
+    (void)state;
+    robot_kit(&p);
+    p.inertia_wheel_spin_gmm2 = 0; /* no wheel spin: K^T M is the rigid-body force alone */
+    assert_int_equal(mec_geom_compute(&p, &g), MEC_OK);
+    model_build(&p, &md);
+    a.ax_q20_m_s2 = q(2.0, 20);
+    mec_alloc_torques(&g, &v, &a, m16);
+    for (j = 0; j < 3; ++j)
+        for (i = 0; i < 4; ++i) f[j] += md.k[i][j] * (m16[i] / 1048576.0);
+    /* F_x = m a, F_y = 0, tau = -c_y a (the wheel masses sit off G) */
+    assert_true(fabs(f[0] - md.m * 2.0) < 1e-3);
+    assert_true(fabs(f[1]) < 1e-3);
+    assert_true(fabs(f[2] + md.cy * 2.0) < 1e-3);
+}
+
+/* ---- saturation ---- */
+
+static double maxabs(const double u[4])
+{
+    return fmax(fmax(fabs(u[0]), fabs(u[1])), fmax(fabs(u[2]), fabs(u[3])));
+}
+
+/* min over alpha of max |u + alpha n|: the optimum is at a crossing of two of the lines
+ * +-(u_i + alpha n_i); try every crossing (and alpha = 0). */
+static double ref_minmax(const double u[4], const double n[4], double *alpha_out)
+{
+    double best = maxabs(u);
+    double best_a = 0;
+    int i, j, si, sj;
+    for (i = 0; i < 4; ++i)
+        for (j = 0; j < 4; ++j)
+            for (si = -1; si <= 1; si += 2)
+                for (sj = -1; sj <= 1; sj += 2) {
+                    const double den = si * n[i] - sj * n[j];
+                    double a, w[4];
+                    int k;
+                    if (fabs(den) < 1e-12) continue;
+                    a = (sj * u[j] - si * u[i]) / den;
+                    for (k = 0; k < 4; ++k) w[k] = u[k] + a * n[k];
+                    if (maxabs(w) < best) {
+                        best = maxabs(w);
+                        best_a = a;
+                    }
+                }
+    *alpha_out = best_a;
+    return best;
+}
+
+static void check_saturation(robot_fn robot)
+{
+    mec_robot_params_t p;
+    mec_geom_t g;
+    model_t md;
+    int t;
+    int seen_null = 0, seen_scaled = 0, seen_none = 0;
+    robot(&p);
+    assert_int_equal(mec_geom_compute(&p, &g), MEC_OK);
+    model_build(&p, &md);
+    for (t = 0; t < 20000; ++t) {
+        const double limit = 12.0;
+        const int32_t lim16 = q(limit, 16);
+        double u[4], out[4], alpha, opt;
+        int32_t u16[4], before[4];
+        uint32_t flags;
+        int i;
+        for (i = 0; i < 4; ++i) {
+            u16[i] = q(urand((t % 3 == 0) ? 11.0 : 25.0), 16);
+            before[i] = u16[i];
+            u[i] = u16[i] / 65536.0;
+        }
+        flags = mec_alloc_saturate(&g, u16, lim16);
+        for (i = 0; i < 4; ++i) out[i] = u16[i] / 65536.0;
+        for (i = 0; i < 4; ++i) assert_true(abs(u16[i]) <= lim16); /* exactly within the limit */
+        if (maxabs(u) <= limit) {
+            assert_int_equal(flags, 0u);
+            assert_memory_equal(u16, before, sizeof u16);
+            ++seen_none;
+            continue;
+        }
+        opt = ref_minmax(u, md.n, &alpha);
+        if (flags & MEC_ALLOC_SAT_NULL) {
+            ++seen_null;
+        }
+        if (!(flags & MEC_ALLOC_SAT_SCALED)) {
+            /* the null step alone sufficed: the change lies along n and reaches the optimum */
+            double d[4], along = 0;
+            assert_true(flags == MEC_ALLOC_SAT_NULL);
+            for (i = 0; i < 4; ++i) {
+                d[i] = out[i] - u[i];
+                along += d[i] * md.n[i];
+            }
+            for (i = 0; i < 4; ++i) assert_true(fabs(d[i] - along * md.n[i]) < 1e-4);
+            assert_true(opt <= limit + 1e-4);
+            assert_true(fabs(maxabs(out) - opt) < 1e-3);
+        } else {
+            /* optimal null step, then one common scale: out = s (u + alpha n), max |out| = limit */
+            double w[4], s;
+            ++seen_scaled;
+            assert_true(opt > limit - 1e-3);
+            for (i = 0; i < 4; ++i) w[i] = u[i] + alpha * md.n[i];
+            s = limit / maxabs(w);
+            for (i = 0; i < 4; ++i) assert_true(fabs(out[i] - s * w[i]) < 2e-3);
+            assert_true(maxabs(out) > limit - 1e-3);
+        }
+    }
+    assert_true(seen_null > 100);
+    assert_true(seen_scaled > 100);
+    assert_true(seen_none > 100);
+}
+
+static void test_sat_thesis(void **s) { (void)s; check_saturation(robot_thesis); }
+static void test_sat_general(void **s) { (void)s; check_saturation(robot_general); }
+
+static void test_sat_edges(void **state)
+{
+    mec_robot_params_t p;
+    mec_geom_t g;
+    int32_t u16[4] = {100, -200, 300, -400};
+    int32_t big[4] = {INT32_MAX, INT32_MIN, INT32_MIN, INT32_MAX};
+    int i;
+    (void)state;
+    robot_thesis(&p);
+    assert_int_equal(mec_geom_compute(&p, &g), MEC_OK);
+    assert_int_equal(mec_alloc_saturate(&g, u16, 0), MEC_ALLOC_SAT_NULL | MEC_ALLOC_SAT_SCALED);
+    for (i = 0; i < 4; ++i) assert_int_equal(u16[i], 0);
+    /* the extremes of the format: in the null direction of the thesis robot, so alpha cancels it */
+    assert_true(mec_alloc_saturate(&g, big, 65536) != 0u);
+    for (i = 0; i < 4; ++i) assert_true(abs(big[i]) <= 65536);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_ff_thesis),   cmocka_unit_test(test_ff_kit),     cmocka_unit_test(test_ff_general),
+        cmocka_unit_test(test_generalized_force), cmocka_unit_test(test_sat_thesis), cmocka_unit_test(test_sat_general),
+        cmocka_unit_test(test_sat_edges),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,411 @@
+/*
+ * test_control.c - the control tick in closed loop with a double-precision plant built from
+ * the conventions' dynamics (rigid body with wheel masses, spinning wheels, DC motors, no
+ * slip), and the tick's contracts: idle, saturation and anti-windup, odometry faults,
+ * atomic parameter changes, determinism.
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <cmocka.h>
+
+#include "mecanum/mec.h"
+#include "test_geometry_model.h"
+
+static const double PI = 3.14159265358979323846;
+
+/* ---- plant ---- */
+typedef struct {
+    model_t md;
+    double nu[3];      /* body velocity */
+    double x, y, psi;  /* pose of G */
+    double phi[4];     /* wheel angles */
+    double cpr;
+    double mass_scale; /* plant mass / model mass, to test the feedback */
+} plant_t;
+
+static void solve3(double a[3][3], double b[3], double x[3])
+{
+    double inv[3][3];
+    double det;
+    int i, j;
+    inv[0][0] = a[1][1] * a[2][2] - a[1][2] * a[2][1];
+    inv[0][1] = a[0][2] * a[2][1] - a[0][1] * a[2][2];
+    inv[0][2] = a[0][1] * a[1][2] - a[0][2] * a[1][1];
+    inv[1][0] = a[1][2] * a[2][0] - a[1][0] * a[2][2];
+    inv[1][1] = a[0][0] * a[2][2] - a[0][2] * a[2][0];
+    inv[1][2] = a[0][2] * a[1][0] - a[0][0] * a[1][2];
+    inv[2][0] = a[1][0] * a[2][1] - a[1][1] * a[2][0];
+    inv[2][1] = a[0][1] * a[2][0] - a[0][0] * a[2][1];
+    inv[2][2] = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    det = a[0][0] * inv[0][0] + a[0][1] * inv[1][0] + a[0][2] * inv[2][0];
+    for (i = 0; i < 3; ++i) {
+        x[i] = 0;
+        for (j = 0; j < 3; ++j) x[i] += inv[i][j] * b[j] / det;
+    }
+}
+
+/* (M_rigid + J33 K^T K) nu_dot = K^T (C_u U - C_v K nu) - M_rigid (h, 0) + omega^2 (c, 0),
+ * h = omega z x v: the conventions' equations solved for the acceleration. */
+static void plant_deriv(const plant_t *pl, const double nu[3], const double u[4], double nud[3])
+{
+    const model_t *md = &pl->md;
+    const double m = md->m * pl->mass_scale;
+    const double mr[3][3] = {{m, 0, -md->cy}, {0, m, md->cx}, {-md->cy, md->cx, md->iz}};
+    double a[3][3], b[3], rate[4], torque[4];
+    const double w = nu[2];
+    const double h[3] = {-w * nu[1], w * nu[0], 0};
+    int i, j, k;
+    model_ik(md, nu, rate);
+    for (i = 0; i < 4; ++i) torque[i] = md->cu * u[i] - md->cv * rate[i];
+    for (i = 0; i < 3; ++i) {
+        b[i] = 0;
+        for (k = 0; k < 4; ++k) b[i] += md->k[k][i] * torque[k];
+        for (j = 0; j < 3; ++j) {
+            a[i][j] = mr[i][j];
+            for (k = 0; k < 4; ++k) a[i][j] += md->j33 * md->k[k][i] * md->k[k][j];
+            b[i] -= mr[i][j] * h[j];
+        }
+    }
+    b[0] += w * w * md->cx;
+    b[1] += w * w * md->cy;
+    solve3(a, b, nud);
+}
+
+static void plant_step(plant_t *pl, const double u[4], double dt)
+{
+    const int sub = 20;
+    int s, i;
+    for (s = 0; s < sub; ++s) {
+        const double h = dt / sub;
+        double k1[3], k2[3], n2[3], rate[4];
+        plant_deriv(pl, pl->nu, u, k1);
+        for (i = 0; i < 3; ++i) n2[i] = pl->nu[i] + 0.5 * h * k1[i];
+        plant_deriv(pl, n2, u, k2);
+        /* pose and wheel angles with the midpoint velocity */
+        model_ik(&pl->md, n2, rate);
+        for (i = 0; i < 4; ++i) pl->phi[i] += h * rate[i];
+        {
+            const double ps = pl->psi + 0.5 * h * n2[2];
+            pl->x += h * (cos(ps) * n2[0] - sin(ps) * n2[1]);
+            pl->y += h * (sin(ps) * n2[0] + cos(ps) * n2[1]);
+            pl->psi += h * n2[2];
+        }
+        for (i = 0; i < 3; ++i) pl->nu[i] += h * k2[i];
+    }
+}
+
+static void plant_counts(const plant_t *pl, uint32_t counts[4], int bits)
+{
+    int i;
+    for (i = 0; i < 4; ++i) {
+        const int64_t c = (int64_t)floor(pl->phi[i] * pl->cpr / (2.0 * PI));
+        counts[i] = (uint32_t)((uint64_t)c & ((bits == 16) ? 0xFFFFu : 0xFFFFFFFFu));
+    }
+}
+
+/* ---- set-up ---- */
+
+static void make_ctl(mec_ctl_t *ctl, const mec_robot_params_t *p, plant_t *pl)
+{
+    mec_pose_t pose = {0, 0, 0};
+    uint32_t counts[4];
+    memset(pl, 0, sizeof *pl);
+    model_build(p, &pl->md);
+    pl->cpr = p->encoder_cpr;
+    pl->mass_scale = 1.0;
+    plant_counts(pl, counts, p->encoder_bits);
+    assert_int_equal(mec_control_init(ctl, p, &pose, counts), MEC_OK);
+}
+
+/* A drive: accelerate diagonally while turning, cruise, then stop; world coordinates. */
+static int make_traj(mec_traj_point_t *start, mec_traj_segment_t segs[3], double speed, double turn)
+{
+    memset(start, 0, sizeof *start);
+    memset(segs, 0, 3 * sizeof segs[0]);
+    segs[0].duration_us = 1000000;
+    segs[0].end.vx_um_s = (int32_t)(speed * 0.8e6);
+    segs[0].end.vy_um_s = (int32_t)(speed * 0.6e6);
+    segs[0].end.omega_urad_s = (int32_t)(turn * 1e6);
+    segs[0].end.x_um = segs[0].end.vx_um_s / 2;
+    segs[0].end.y_um = segs[0].end.vy_um_s / 2;
+    segs[0].end.psi_urad = segs[0].end.omega_urad_s / 2;
+    segs[1] = segs[0];
+    segs[1].end.x_um += segs[0].end.vx_um_s;
+    segs[1].end.y_um += segs[0].end.vy_um_s;
+    segs[1].end.psi_urad += segs[0].end.omega_urad_s;
+    segs[2].duration_us = 1000000;
+    segs[2].end.x_um = segs[1].end.x_um + segs[0].end.vx_um_s / 2;
+    segs[2].end.y_um = segs[1].end.y_um + segs[0].end.vy_um_s / 2;
+    segs[2].end.psi_urad = segs[1].end.psi_urad + segs[0].end.omega_urad_s / 2;
+    return 3;
+}
+
+typedef struct {
+    double max_rate_err;     /* while running, after the first 50 ticks */
+    double mean_rate_err;
+    double final_pos_err;    /* plant pose against the trajectory end */
+    double final_psi_err;
+    double odom_pos_err;     /* odometry against the plant */
+    uint32_t flags_or;
+    int32_t max_volt;
+} run_t;
+
+static void run(mec_ctl_t *ctl, plant_t *pl, int bits, int ticks, run_t *r)
+{
+    int t;
+    const double dt = ctl->params.control_period_us * 1e-6;
+    memset(r, 0, sizeof *r);
+    for (t = 0; t < ticks; ++t) {
+        mec_ctl_input_t in;
+        mec_ctl_output_t out;
+        double u[4];
+        int i;
+        plant_counts(pl, in.enc_counts, bits);
+        assert_int_equal(mec_control_tick(ctl, &in, &out), MEC_OK);
+        r->flags_or |= out.flags;
+        for (i = 0; i < 4; ++i) {
+            u[i] = out.volt_q16[i] / 65536.0;
+            if (abs(out.volt_q16[i]) > r->max_volt) r->max_volt = abs(out.volt_q16[i]);
+            assert_true(abs(out.volt_q16[i]) <= ctl->geom.supply_q16);
+        }
+        if (t > 50) {
+            double rate[4];
+            model_ik(&pl->md, pl->nu, rate);
+            for (i = 0; i < 4; ++i) {
+                r->max_rate_err = fmax(r->max_rate_err, fabs(rate[i] - out.rate_ref_q16[i] / 65536.0));
+                r->mean_rate_err += fabs(rate[i] - out.rate_ref_q16[i] / 65536.0) / (4.0 * (ticks - 51));
+            }
+        }
+        plant_step(pl, u, dt);
+    }
+    r->odom_pos_err = hypot((double)ctl->odom.pose.x_q32_m / 4294967296.0 - pl->x, (double)ctl->odom.pose.y_q32_m / 4294967296.0 - pl->y);
+}
+
+static void test_tracking(void **state)
+{
+    mec_robot_params_t p;
+    mec_ctl_t ctl;
+    plant_t pl;
+    mec_traj_point_t start;
+    mec_traj_segment_t segs[3];
+    run_t r;
+    const int n = make_traj(&start, segs, 0.6, 1.5);
+    (void)state;
+    robot_kit(&p);
+    make_ctl(&ctl, &p, &pl);
+    assert_int_equal(mec_control_start(&ctl, &start, segs, (uint32_t)n, NULL), MEC_OK);
+    run(&ctl, &pl, p.encoder_bits, 3500, &r);
+    r.final_pos_err = hypot(pl.x - segs[2].end.x_um * 1e-6, pl.y - segs[2].end.y_um * 1e-6);
+    r.final_psi_err = fabs(pl.psi - segs[2].end.psi_urad * 1e-6);
+    print_message("tracking: max rate err %.3g rad/s, final pos err %.3g m, psi err %.3g rad, odom err %.3g m, max U %.2f V\n",
+                  r.max_rate_err, r.final_pos_err, r.final_psi_err, r.odom_pos_err, r.max_volt / 65536.0);
+    /* the feedforward is the plant's own inverse: only encoder quantisation is left to correct */
+    assert_true(r.max_rate_err < 1.0);
+    assert_true(r.final_pos_err < 0.01);
+    assert_true(r.final_psi_err < 0.01);
+    assert_true(r.odom_pos_err < 0.005);
+    assert_true(r.flags_or & MEC_CTL_FLAG_TRAJ_DONE);
+    assert_false(r.flags_or & (MEC_CTL_FLAG_SAT_SCALED | MEC_CTL_FLAG_ODOM_FAULT | MEC_CTL_FLAG_IDLE));
+}
+
+/* A 50 % heavier plant than the model: the PI has to make up the feedforward's error. */
+static void test_feedback_corrects_model_error(void **state)
+{
+    mec_robot_params_t p;
+    mec_ctl_t ctl;
+    plant_t pl;
+    mec_traj_point_t start;
+    mec_traj_segment_t segs[3];
+    run_t with_pi, without_pi;
+    const int n = make_traj(&start, segs, 1.0, 1.0);
+    (void)state;
+    robot_kit(&p);
+    p.rate_kp_uv_per_rad_s = 0;
+    p.rate_ki_uv_per_rad = 0;
+    make_ctl(&ctl, &p, &pl);
+    pl.mass_scale = 1.5;
+    assert_int_equal(mec_control_start(&ctl, &start, segs, (uint32_t)n, NULL), MEC_OK);
+    run(&ctl, &pl, p.encoder_bits, 3500, &without_pi);
+    without_pi.final_pos_err = hypot(pl.x - segs[2].end.x_um * 1e-6, pl.y - segs[2].end.y_um * 1e-6);
+    robot_kit(&p);
+    p.rate_kp_uv_per_rad_s = 30000;
+    p.rate_ki_uv_per_rad = 3000000;
+    make_ctl(&ctl, &p, &pl);
+    pl.mass_scale = 1.5;
+    assert_int_equal(mec_control_start(&ctl, &start, segs, (uint32_t)n, NULL), MEC_OK);
+    run(&ctl, &pl, p.encoder_bits, 3500, &with_pi);
+    with_pi.final_pos_err = hypot(pl.x - segs[2].end.x_um * 1e-6, pl.y - segs[2].end.y_um * 1e-6);
+    print_message("model error: mean rate err without PI %.3g, with PI %.3g rad/s; final pos err %.3g, %.3g m\n",
+                  without_pi.mean_rate_err, with_pi.mean_rate_err, without_pi.final_pos_err, with_pi.final_pos_err);
+    /* the rate loop has no position term, so only the rate error is its business */
+    assert_true(with_pi.mean_rate_err < 0.7 * without_pi.mean_rate_err);
+}
+
+/* Too fast for the supply: the command stays at the limit, flags say so, integrators hold. */
+static void test_saturation_and_windup(void **state)
+{
+    mec_robot_params_t p;
+    mec_ctl_t ctl;
+    plant_t pl;
+    mec_traj_point_t start;
+    mec_traj_segment_t segs[3];
+    run_t r;
+    const int n = make_traj(&start, segs, 3.0, 6.0);
+    int i;
+    (void)state;
+    robot_kit(&p);
+    p.supply_limit_mv = 6000;
+    make_ctl(&ctl, &p, &pl);
+    assert_int_equal(mec_control_start(&ctl, &start, segs, (uint32_t)n, NULL), MEC_OK);
+    run(&ctl, &pl, p.encoder_bits, 1500, &r);
+    assert_true(r.flags_or & MEC_CTL_FLAG_SAT_SCALED);
+    assert_true(r.flags_or & MEC_CTL_FLAG_INTEG_HELD);
+    /* the scale rounds down: at the limit to the last unit */
+    assert_true(r.max_volt >= ctl.geom.supply_q16 - 2);
+    assert_true(ctl.sat_ticks > 100u);
+    for (i = 0; i < 4; ++i) assert_true(abs(ctl.integ_q24[i]) <= ctl.geom.supply_q16 * 256);
+}
+
+static void test_idle_and_faults(void **state)
+{
+    mec_robot_params_t p;
+    mec_ctl_t ctl;
+    plant_t pl;
+    mec_ctl_input_t in;
+    mec_ctl_output_t out;
+    int i, t;
+    (void)state;
+    robot_thesis(&p); /* 16-bit counters */
+    make_ctl(&ctl, &p, &pl);
+    /* idle: zero voltages, but odometry follows the wheels pushed by hand, across the 16-bit wrap */
+    pl.nu[0] = 1.5;
+    for (t = 0; t < 1500; ++t) {
+        double u[4] = {0, 0, 0, 0};
+        plant_counts(&pl, in.enc_counts, 16);
+        assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+        assert_true(out.flags & MEC_CTL_FLAG_IDLE);
+        for (i = 0; i < 4; ++i) assert_int_equal(out.volt_q16[i], 0);
+        plant_step(&pl, u, 1e-3);
+        pl.nu[0] = 1.5; /* held at constant speed */
+        pl.nu[1] = pl.nu[2] = 0;
+    }
+    assert_true(fabs((double)ctl.odom.pose.x_q32_m / 4294967296.0 - pl.x) < 0.005);
+    assert_true(pl.phi[0] * p.encoder_cpr / (2 * PI) > 65536.0); /* the counters wrapped */
+    /* a jump no wheel can make in one period: refused, zero voltages, counted */
+    plant_counts(&pl, in.enc_counts, 16);
+    for (i = 0; i < 4; ++i) in.enc_counts[i] += 30000u;
+    p.encoder_bits = 32;
+    assert_int_equal(mec_control_set_params(&ctl, &p), MEC_OK);
+    for (i = 0; i < 4; ++i) in.enc_counts[i] = ctl.odom.last_counts[i] + (uint32_t)MEC_ODOM_MAX_DELTA_COUNTS + 1u;
+    assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_ERR_ODOM_DELTA);
+    assert_int_equal(out.status, MEC_ERR_ODOM_DELTA);
+    assert_true(out.flags & MEC_CTL_FLAG_ODOM_FAULT);
+    assert_int_equal(ctl.odom_faults, 1u);
+    for (i = 0; i < 4; ++i) assert_int_equal(out.volt_q16[i], 0);
+    /* the next tick from the new counts is fine again */
+    assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+    assert_int_equal(mec_control_tick(NULL, &in, &out), MEC_ERR_NULL);
+    assert_int_equal(mec_control_tick(&ctl, NULL, &out), MEC_ERR_NULL);
+    assert_int_equal(mec_control_tick(&ctl, &in, NULL), MEC_ERR_NULL);
+}
+
+static void test_atomic_set_and_start(void **state)
+{
+    mec_robot_params_t p;
+    mec_robot_params_t bad;
+    mec_ctl_t ctl;
+    mec_ctl_t before;
+    plant_t pl;
+    mec_traj_point_t start;
+    mec_traj_segment_t segs[3];
+    uint32_t idx = 99u;
+    mec_pose_t pose = {0, 0, 0};
+    const uint32_t counts[4] = {0, 0, 0, 0};
+    (void)state;
+    robot_kit(&p);
+    make_ctl(&ctl, &p, &pl);
+    (void)make_traj(&start, segs, 1.0, 1.0);
+    before = ctl;
+    bad = p;
+    bad.wheel_radius_um = 0;
+    assert_int_equal(mec_control_set_params(&ctl, &bad), MEC_ERR_GEOM_WHEEL_RADIUS);
+    assert_memory_equal(&ctl, &before, sizeof ctl);
+    assert_int_equal(mec_control_init(&ctl, &bad, &pose, counts), MEC_ERR_GEOM_WHEEL_RADIUS);
+    assert_memory_equal(&ctl, &before, sizeof ctl);
+    assert_int_equal(mec_control_init(NULL, &p, &pose, counts), MEC_ERR_NULL);
+    assert_int_equal(mec_control_set_params(&ctl, NULL), MEC_ERR_NULL);
+    segs[1].duration_us = 0;
+    assert_int_equal(mec_control_start(&ctl, &start, segs, 3, &idx), MEC_ERR_TRAJ_DURATION);
+    assert_int_equal(idx, 1u);
+    assert_memory_equal(&ctl, &before, sizeof ctl);
+    assert_int_equal(mec_control_start(NULL, &start, segs, 3, &idx), MEC_ERR_NULL);
+    /* a good change is taken, and recomputes the geometry */
+    p.wheel_radius_um = 40000;
+    assert_int_equal(mec_control_set_params(&ctl, &p), MEC_OK);
+    assert_true(ctl.geom.k_q20[0][0] == (int32_t)lround(1048576.0 / 0.04));
+}
+
+/* Two controllers fed the same inputs produce the same bytes; stop goes idle. */
+static void test_deterministic_and_stop(void **state)
+{
+    mec_robot_params_t p;
+    mec_ctl_t a, b;
+    plant_t pl;
+    mec_traj_point_t start;
+    mec_traj_segment_t segs[3];
+    int t;
+    (void)state;
+    robot_general(&p);
+    make_ctl(&a, &p, &pl);
+    (void)make_traj(&start, segs, 1.5, 3.0);
+    assert_int_equal(mec_control_start(&a, &start, segs, 3, NULL), MEC_OK);
+    b = a;
+    for (t = 0; t < 500; ++t) {
+        mec_ctl_input_t in;
+        mec_ctl_output_t oa, ob;
+        double u[4];
+        int i;
+        memset(&oa, 0, sizeof oa);
+        memset(&ob, 0x77, sizeof ob);
+        plant_counts(&pl, in.enc_counts, 32);
+        assert_int_equal(mec_control_tick(&a, &in, &oa), MEC_OK);
+        assert_int_equal(mec_control_tick(&b, &in, &ob), MEC_OK);
+        memset(&ob.ref, 0, 0);
+        assert_memory_equal(oa.volt_q16, ob.volt_q16, sizeof oa.volt_q16);
+        assert_memory_equal(oa.rate_ref_q16, ob.rate_ref_q16, sizeof oa.rate_ref_q16);
+        assert_int_equal(oa.flags, ob.flags);
+        for (i = 0; i < 4; ++i) u[i] = oa.volt_q16[i] / 65536.0;
+        plant_step(&pl, u, 1e-3);
+    }
+    assert_memory_equal(&a, &b, sizeof a);
+    mec_control_stop(&a);
+    {
+        mec_ctl_input_t in;
+        mec_ctl_output_t o;
+        int i;
+        plant_counts(&pl, in.enc_counts, 32);
+        assert_int_equal(mec_control_tick(&a, &in, &o), MEC_OK);
+        assert_true(o.flags & MEC_CTL_FLAG_IDLE);
+        for (i = 0; i < 4; ++i) {
+            assert_int_equal(o.volt_q16[i], 0);
+            assert_int_equal(a.integ_q24[i], 0);
+        }
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_tracking),
+        cmocka_unit_test(test_feedback_corrects_model_error),
+        cmocka_unit_test(test_saturation_and_windup),
+        cmocka_unit_test(test_idle_and_faults),
+        cmocka_unit_test(test_atomic_set_and_start),
+        cmocka_unit_test(test_deterministic_and_stop),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,197 @@
+/*
+ * test_kinematics.c - inverse and forward kinematics and the slip residual against the
+ * double-precision model, over the operating envelope (|v| <= 3 m/s, |omega| <= 10 rad/s) on
+ * robots with R = 10 mm, 20 mm and 50 mm.
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <cmocka.h>
+
+#include "mecanum/mec_kinematics.h"
+#include "test_geometry_model.h"
+/* the per-tick primitives, including the Cortex-M0+ form of the multiply, on this host */
+#include "../../firmware/core/src/mec_ctl_fast.h"
+
+static uint64_t rng = 0x243F6A8885A308D3u;
+static double urand(double lim)
+{
+    rng ^= rng >> 12;
+    rng ^= rng << 25;
+    rng ^= rng >> 27;
+    return ((double)((rng * 2685821657736338717u) >> 11) / 9007199254740992.0 * 2.0 - 1.0) * lim;
+}
+
+static int32_t q(double v, int frac)
+{
+    return (int32_t)lround(ldexp(v, frac));
+}
+
+static void random_nu(double nu[3])
+{
+    /* body speed up to 3 m/s in any direction, yaw rate up to 10 rad/s */
+    const double sp = fabs(urand(3.0));
+    const double dir = urand(3.14159265358979323846);
+    nu[0] = sp * cos(dir);
+    nu[1] = sp * sin(dir);
+    nu[2] = urand(10.0);
+}
+
+typedef void (*robot_fn)(mec_robot_params_t *);
+
+static void check_ik_fk(robot_fn robot, const char *name)
+{
+    mec_robot_params_t p;
+    mec_geom_t g;
+    model_t md;
+    double max_ik = 0, max_fk = 0, max_res = 0;
+    int t;
+    robot(&p);
+    assert_int_equal(mec_geom_compute(&p, &g), MEC_OK);
+    model_build(&p, &md);
+    for (t = 0; t < 20000; ++t) {
+        double nu[3], rate[4], fk[3];
+        mec_body_vel_t v;
+        mec_body_vel_t back;
+        int32_t r16[4];
+        int i;
+        random_nu(nu);
+        if (t < 8) { /* the corners of the envelope */
+            nu[0] = (t & 1) ? 3.0 : -3.0;
+            nu[1] = 0.0;
+            nu[2] = (t & 2) ? 10.0 : -10.0;
+        }
+        v.vx_q24_m_s = q(nu[0], 24);
+        v.vy_q24_m_s = q(nu[1], 24);
+        v.omega_q24_rad_s = q(nu[2], 24);
+        /* the reference sees the same (quantised) input */
+        nu[0] = v.vx_q24_m_s / 16777216.0;
+        nu[1] = v.vy_q24_m_s / 16777216.0;
+        nu[2] = v.omega_q24_rad_s / 16777216.0;
+        model_ik(&md, nu, rate);
+        mec_kin_inverse(&g, &v, r16);
+        for (i = 0; i < 4; ++i) max_ik = fmax(max_ik, fabs(r16[i] / 65536.0 - rate[i]));
+        /* forward from the fixed-point rates, against K^+ applied to the same rates */
+        mec_kin_forward(&g, r16, &back);
+        for (i = 0; i < 3; ++i) {
+            int k;
+            fk[i] = 0;
+            for (k = 0; k < 4; ++k) fk[i] += md.kinv[i][k] * (r16[k] / 65536.0);
+        }
+        max_fk = fmax(max_fk, fabs(back.vx_q24_m_s / 16777216.0 - fk[0]));
+        max_fk = fmax(max_fk, fabs(back.vy_q24_m_s / 16777216.0 - fk[1]));
+        max_fk = fmax(max_fk, fabs(back.omega_q24_rad_s / 16777216.0 - fk[2]));
+        /* a rigid motion has no residual (up to the rounding of the rates) */
+        max_res = fmax(max_res, fabs(mec_kin_residual(&g, r16) / 65536.0));
+    }
+    print_message("%s: max |IK error| %.3g rad/s, max |FK error| %.3g, max |residual| %.3g rad/s\n", name, max_ik, max_fk,
+                  max_res);
+    assert_true(max_ik < 1e-4);   /* the requirement */
+    assert_true(max_ik < 2e-5);   /* what the formats give: K in Q20, nu in Q24, one rounding */
+    assert_true(max_fk < 1e-6);
+    assert_true(max_res < 1e-4);
+}
+
+static void test_thesis(void **s) { (void)s; check_ik_fk(robot_thesis, "thesis R=10mm"); }
+static void test_kit(void **s) { (void)s; check_ik_fk(robot_kit, "kit R=50mm"); }
+static void test_general(void **s) { (void)s; check_ik_fk(robot_general, "general R=20mm"); }
+
+/* The residual measures exactly the component of the rates along n. */
+static void test_residual_of_slip(void **state)
+{
+    mec_robot_params_t p;
+    mec_geom_t g;
+    model_t md;
+    int t;
+    (void)state;
+    robot_general(&p);
+    assert_int_equal(mec_geom_compute(&p, &g), MEC_OK);
+    model_build(&p, &md);
+    for (t = 0; t < 1000; ++t) {
+        double nu[3], rate[4];
+        const double slip = urand(50.0);
+        int32_t r16[4];
+        int i;
+        random_nu(nu);
+        model_ik(&md, nu, rate);
+        for (i = 0; i < 4; ++i) r16[i] = q(rate[i] + slip * md.n[i], 16);
+        assert_true(fabs(mec_kin_residual(&g, r16) / 65536.0 - slip) < 1e-4);
+    }
+}
+
+/* Inputs at the ends of the formats saturate instead of overflowing (sanitizer build). */
+static void test_extremes(void **state)
+{
+    mec_robot_params_t p;
+    mec_geom_t g;
+    mec_body_vel_t v;
+    int32_t r16[4];
+    const int32_t big[4] = {INT32_MAX, INT32_MIN, INT32_MAX, INT32_MIN};
+    (void)state;
+    robot_thesis(&p);
+    p.wheel_radius_um = 5000;
+    assert_int_equal(mec_geom_compute(&p, &g), MEC_OK);
+    v.vx_q24_m_s = INT32_MAX;
+    v.vy_q24_m_s = INT32_MIN;
+    v.omega_q24_rad_s = INT32_MAX;
+    mec_kin_inverse(&g, &v, r16);
+    {
+        /* the exact value clamped to the format (the rates of 128 m/s on a 5 mm wheel leave it) */
+        model_t md;
+        const double nu[3] = {INT32_MAX / 16777216.0, INT32_MIN / 16777216.0, INT32_MAX / 16777216.0};
+        double rate[4];
+        int i;
+        int saturated = 0;
+        model_build(&p, &md);
+        model_ik(&md, nu, rate);
+        for (i = 0; i < 4; ++i) {
+            const double want = fmin(fmax(rate[i], INT32_MIN / 65536.0), INT32_MAX / 65536.0);
+            assert_true(fabs(r16[i] / 65536.0 - want) < 1e-3);
+            saturated |= (r16[i] == INT32_MAX) || (r16[i] == INT32_MIN);
+        }
+        assert_true(saturated);
+    }
+    mec_kin_forward(&g, big, &v);
+    (void)mec_kin_residual(&g, big);
+}
+
+/* The tick's arithmetic primitives against plain 64-bit arithmetic (exact references). */
+static void test_fast_primitives(void **state)
+{
+    static const int32_t edge[] = {0, 1, -1, 2, -2, 65535, -65535, 65536, -65536, 65537, -65537, 32767, -32768,
+                                   INT32_MAX, INT32_MIN, INT32_MAX - 1, INT32_MIN + 1, 1 << 30, -(1 << 30)};
+    const int ne = (int)(sizeof edge / sizeof edge[0]);
+    int i, j;
+    uint32_t n;
+    (void)state;
+    for (i = 0; i < ne; ++i)
+        for (j = 0; j < ne; ++j) assert_true(mec_ctl_mul64_parts(edge[i], edge[j]) == (int64_t)edge[i] * edge[j]);
+    for (i = 0; i < 200000; ++i) {
+        const int32_t a = (int32_t)(uint32_t)(rng = rng * 6364136223846793005u + 1442695040888963407u, rng >> 32);
+        const int32_t b = (int32_t)(uint32_t)(rng = rng * 6364136223846793005u + 1442695040888963407u, rng >> 17);
+        const int64_t p = (int64_t)a * b;
+        assert_true(mec_ctl_mul64_parts(a, b) == p);
+        assert_true(mec_ctl_mul64(a, b) == p);
+        for (n = 1u; n < 64u; n += (n < 30u) ? 1u : 3u) {
+            /* reference: floor((p + 2^(n-1)) / 2^n) by division, in 128 bits */
+            __extension__ __int128 num = (__int128)p + ((__int128)1 << (n - 1u));
+            __extension__ __int128 d = (__int128)1 << n;
+            __extension__ __int128 q = num / d;
+            if ((num % d != 0) && (num < 0)) q -= 1;
+            if ((q >= INT32_MIN) && (q <= INT32_MAX)) assert_int_equal(mec_ctl_rshr32(p, n), (int32_t)q);
+            assert_int_equal(mec_ctl_rshr32_sat(p, n), (q > INT32_MAX) ? INT32_MAX : (q < INT32_MIN) ? INT32_MIN : (int32_t)q);
+        }
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_thesis),           cmocka_unit_test(test_kit),
+        cmocka_unit_test(test_general),          cmocka_unit_test(test_residual_of_slip),
+        cmocka_unit_test(test_extremes),         cmocka_unit_test(test_fast_primitives),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,511 @@
+/*
+ * test_odometry.c - encoder odometry against a double-precision integration of the same counts.
+ *
+ * The reference here is written from docs/conventions.md alone: K from the parameters, K^+ by
+ * the normal equations, the left null vector n by cofactors, then the same counts integrated in
+ * double with the midpoint or the exact arc rule. The fixed-point core shares nothing with it but
+ * the parameters.
+ */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include "mecanum/mec_geometry.h"
+#include "mecanum/mec_odometry.h"
+#include "test_geometry_model.h"
+
+static const double PI = 3.14159265358979323846;
+static const double TWO32 = 4294967296.0;
+
+/* ---- double reference ----------------------------------------------------------------- */
+
+typedef struct ref_robot {
+    double k[4][3];
+    double kinv[3][4];
+    double n[4];
+    double rad_per_count;
+    double period_s;
+} ref_robot_t;
+
+static void ref_build(const mec_robot_params_t *p, ref_robot_t *r)
+{
+    double a[3][3];
+    double inv[3][3];
+    double det;
+    double cof[4];
+    double norm = 0.0;
+    const double radius = p->wheel_radius_um * 1e-6;
+    int i;
+    int j;
+    int k;
+    for (i = 0; i < 4; i++) {
+        const double dl = p->roller_angle_mdeg[i] * 1e-3 * PI / 180.0;
+        const double ax = p->wheel_x_um[i] * 1e-6;
+        const double by = p->wheel_y_um[i] * 1e-6;
+        const double ci = ax * cos(dl) + by * sin(dl);
+        r->k[i][0] = 1.0 / radius;
+        r->k[i][1] = -cos(dl) / sin(dl) / radius;
+        r->k[i][2] = -ci / sin(dl) / radius;
+    }
+    for (i = 0; i < 3; i++) {
+        for (j = 0; j < 3; j++) {
+            a[i][j] = 0.0;
+            for (k = 0; k < 4; k++) {
+                a[i][j] += r->k[k][i] * r->k[k][j];
+            }
+        }
+    }
+    det = a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) -
+          a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0]) +
+          a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
+    for (i = 0; i < 3; i++) {
+        for (j = 0; j < 3; j++) {
+            const int i1 = (j + 1) % 3;
+            const int i2 = (j + 2) % 3;
+            const int j1 = (i + 1) % 3;
+            const int j2 = (i + 2) % 3;
+            inv[i][j] = (a[i1][j1] * a[i2][j2] - a[i1][j2] * a[i2][j1]) / det;
+        }
+    }
+    for (i = 0; i < 3; i++) {
+        for (k = 0; k < 4; k++) {
+            r->kinv[i][k] = 0.0;
+            for (j = 0; j < 3; j++) {
+                r->kinv[i][k] += inv[i][j] * r->k[k][j];
+            }
+        }
+    }
+    /* left null vector: n_i = (-1)^i det(K without row i) */
+    for (i = 0; i < 4; i++) {
+        double m[3][3];
+        int row = 0;
+        for (k = 0; k < 4; k++) {
+            if (k != i) {
+                for (j = 0; j < 3; j++) {
+                    m[row][j] = r->k[k][j];
+                }
+                row++;
+            }
+        }
+        cof[i] = ((i % 2 == 0) ? 1.0 : -1.0) *
+                 (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+                  m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+                  m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]));
+        norm += cof[i] * cof[i];
+    }
+    norm = sqrt(norm);
+    for (i = 0; i < 4; i++) {
+        r->n[i] = cof[i] / norm;
+    }
+    for (i = 0; i < 4; i++) {
+        if (fabs(r->n[i]) > 1e-12) {
+            if (r->n[i] < 0.0) {
+                for (k = 0; k < 4; k++) {
+                    r->n[k] = -r->n[k];
+                }
+            }
+            break;
+        }
+    }
+    r->rad_per_count = 2.0 * PI / p->encoder_cpr;
+    r->period_s = p->control_period_us * 1e-6;
+}
+
+typedef struct ref_pose {
+    double x;
+    double y;
+    double psi;
+} ref_pose_t;
+
+static void ref_step(const ref_robot_t *r, int exact, const int32_t d[4], ref_pose_t *pose)
+{
+    double b[3] = {0.0, 0.0, 0.0};
+    double f = 1.0;
+    double hm;
+    int i;
+    int k;
+    for (i = 0; i < 3; i++) {
+        for (k = 0; k < 4; k++) {
+            b[i] += r->kinv[i][k] * d[k] * r->rad_per_count;
+        }
+    }
+    hm = pose->psi + 0.5 * b[2];
+    if (exact && fabs(b[2]) > 1e-300) {
+        f = sin(0.5 * b[2]) / (0.5 * b[2]);
+    }
+    pose->x += f * (cos(hm) * b[0] - sin(hm) * b[1]);
+    pose->y += f * (sin(hm) * b[0] + cos(hm) * b[1]);
+    pose->psi += b[2];
+}
+
+/* ---- helpers --------------------------------------------------------------------------- */
+
+static uint64_t rng_state = 0x243F6A8885A308D3u;
+static double rng_uniform(void)
+{
+    rng_state ^= rng_state >> 12;
+    rng_state ^= rng_state << 25;
+    rng_state ^= rng_state >> 27;
+    return (double)((rng_state * 2685821657736338717u) >> 11) / 9007199254740992.0;
+}
+
+static void setup_robot(mec_robot_params_t *p, mec_geom_t *g, mec_odom_t *o)
+{
+    assert_int_equal(mec_geom_compute(p, g), MEC_OK);
+    memset(o, 0, sizeof *o);
+    assert_int_equal(mec_odom_configure(o, p, g), MEC_OK);
+}
+
+static double pose_x_m(const mec_odom_t *o)
+{
+    return (double)o->pose.x_q32_m / TWO32;
+}
+
+static double pose_y_m(const mec_odom_t *o)
+{
+    return (double)o->pose.y_q32_m / TWO32;
+}
+
+/* heading of the core minus psi, wrapped to (-pi, pi] */
+static double heading_err(const mec_odom_t *o, double psi)
+{
+    const double h = (double)o->pose.heading / 18446744073709551616.0 * 2.0 * PI;
+    double e = fmod(h - psi, 2.0 * PI);
+    if (e > PI) {
+        e -= 2.0 * PI;
+    }
+    if (e <= -PI) {
+        e += 2.0 * PI;
+    }
+    return e;
+}
+
+static mec_pose_t make_pose(double x, double y, double psi)
+{
+    mec_pose_t p;
+    p.x_q32_m = (int64_t)llround(x * TWO32);
+    p.y_q32_m = (int64_t)llround(y * TWO32);
+    p.heading = (uint64_t)(int64_t)llround(psi / (2.0 * PI) * 4294967296.0) << 32;
+    return p;
+}
+
+/* ---- tests ----------------------------------------------------------------------------- */
+
+static void test_configure_refuses(void **state)
+{
+    mec_robot_params_t p;
+    mec_geom_t g;
+    mec_odom_t o;
+    mec_odom_t before;
+    (void)state;
+    robot_thesis(&p);
+    setup_robot(&p, &g, &o);
+    before = o;
+    assert_int_equal(mec_odom_configure(NULL, &p, &g), MEC_ERR_NULL);
+    assert_int_equal(mec_odom_configure(&o, NULL, &g), MEC_ERR_NULL);
+    assert_int_equal(mec_odom_configure(&o, &p, NULL), MEC_ERR_NULL);
+    p.encoder_cpr = 3;
+    assert_int_equal(mec_odom_configure(&o, &p, &g), MEC_ERR_GEOM_ENCODER);
+    p.encoder_cpr = MEC_GEOM_CPR_MAX + 1;
+    assert_int_equal(mec_odom_configure(&o, &p, &g), MEC_ERR_GEOM_ENCODER);
+    robot_thesis(&p);
+    p.encoder_bits = 24;
+    assert_int_equal(mec_odom_configure(&o, &p, &g), MEC_ERR_GEOM_ENCODER);
+    robot_thesis(&p);
+    p.control_period_us = MEC_GEOM_PERIOD_MIN_US - 1;
+    assert_int_equal(mec_odom_configure(&o, &p, &g), MEC_ERR_GEOM_PERIOD);
+    robot_thesis(&p);
+    p.odom_integration = 2;
+    assert_int_equal(mec_odom_configure(&o, &p, &g), MEC_ERR_ODOM_MODE);
+    assert_memory_equal(&o, &before, sizeof o);
+    assert_int_equal(mec_odom_reset(NULL, &o.pose, o.last_counts), MEC_ERR_NULL);
+    assert_int_equal(mec_odom_update(&o, NULL), MEC_ERR_NULL);
+}
+
+/*
+ * One hour at 1 kHz of random driving (speed up to 3 m/s, yaw rate up to 10 rad/s, smoothly
+ * varying), starting 700 m from the origin in x and y; the counts come from the exact wheel
+ * angles of that motion, floored to whole counts, on wrapping 16- or 32-bit counters.
+ */
+static void drive_one_hour(void (*robot)(mec_robot_params_t *), int exact, long steps,
+                           double *err_pos_m, double *err_psi_rad)
+{
+    mec_robot_params_t p;
+    mec_geom_t g;
+    mec_odom_t o;
+    ref_robot_t r;
+    ref_pose_t rp;
+    mec_pose_t start;
+    double phi[4] = {0.0, 0.0, 0.0, 0.0};
+    int64_t cnt_prev[4] = {0, 0, 0, 0};
+    uint32_t raw[4] = {0u, 0u, 0u, 0u};
+    double nu[3] = {0.0, 0.0, 0.0};
+    double nu_target[3] = {0.0, 0.0, 0.0};
+    double worst_pos = 0.0;
+    double worst_psi = 0.0;
+    long t;
+    int i;
+    int k;
+
+    robot(&p);
+    p.odom_integration = exact ? MEC_ODOM_EXACT : MEC_ODOM_MIDPOINT;
+    setup_robot(&p, &g, &o);
+    ref_build(&p, &r);
+    rp.x = 700.0;
+    rp.y = -700.0;
+    rp.psi = 2.5;
+    start = make_pose(rp.x, rp.y, rp.psi);
+    rp.x = (double)start.x_q32_m / TWO32;
+    rp.y = (double)start.y_q32_m / TWO32;
+    rp.psi = (double)(start.heading >> 32) / 4294967296.0 * 2.0 * PI;
+    /* start the counters near their wrap so that it happens early */
+    for (i = 0; i < 4; i++) {
+        raw[i] = (p.encoder_bits == 16) ? 65000u : 4294967000u;
+        cnt_prev[i] = 0;
+    }
+    assert_int_equal(mec_odom_reset(&o, &start, raw), MEC_OK);
+
+    for (t = 0; t < steps; t++) {
+        int32_t d[4];
+        if (t % 500 == 0) {
+            /* a new target every half second: speed <= 3 m/s, |omega| <= 10 rad/s */
+            const double sp = 3.0 * rng_uniform();
+            const double dir = 2.0 * PI * rng_uniform();
+            nu_target[0] = sp * cos(dir);
+            nu_target[1] = sp * sin(dir);
+            nu_target[2] = 20.0 * rng_uniform() - 10.0;
+        }
+        for (k = 0; k < 3; k++) {
+            nu[k] += 0.01 * (nu_target[k] - nu[k]);
+        }
+        for (i = 0; i < 4; i++) {
+            int64_t c;
+            double rate = 0.0;
+            for (k = 0; k < 3; k++) {
+                rate += r.k[i][k] * nu[k];
+            }
+            phi[i] += rate * r.period_s;
+            c = (int64_t)floor(phi[i] / r.rad_per_count);
+            d[i] = (int32_t)(c - cnt_prev[i]);
+            cnt_prev[i] = c;
+            raw[i] += (uint32_t)d[i];
+            if (p.encoder_bits == 16) {
+                raw[i] &= 0xFFFFu;
+            }
+        }
+        assert_int_equal(mec_odom_update(&o, raw), MEC_OK);
+        ref_step(&r, exact, d, &rp);
+        if (t % 997 == 0 || t == steps - 1) {
+            const double ep = hypot(pose_x_m(&o) - rp.x, pose_y_m(&o) - rp.y);
+            const double eh = fabs(heading_err(&o, rp.psi));
+            worst_pos = fmax(worst_pos, ep);
+            worst_psi = fmax(worst_psi, eh);
+        }
+    }
+    *err_pos_m = worst_pos;
+    *err_psi_rad = worst_psi;
+}
+
+static void test_one_hour_random_drive(void **state)
+{
+    static const struct {
+        const char *name;
+        void (*robot)(mec_robot_params_t *);
+    } robots[] = {{"thesis (R 10 mm, 16-bit)", robot_thesis},
+                  {"kit (R 50 mm, 32-bit)", robot_kit},
+                  {"general", robot_general}};
+    size_t i;
+    int exact;
+    (void)state;
+    for (i = 0; i < sizeof robots / sizeof robots[0]; i++) {
+        for (exact = 0; exact < 2; exact++) {
+            double ep;
+            double eh;
+            const long steps = 3600000L; /* one hour at 1 kHz */
+            drive_one_hour(robots[i].robot, exact, steps, &ep, &eh);
+            printf("odometry %s, %s, %ld steps: max |pos err| %.3e m, max |psi err| %.3e rad\n",
+                   robots[i].name, exact ? "exact" : "midpoint", steps, ep, eh);
+            assert_true(ep < 1e-3);
+            assert_true(eh < 1e-4);
+        }
+    }
+}
+
+static void test_counter_wrap_is_seamless(void **state)
+{
+    /* the same motion from two different counter origins gives the same pose, bit for bit */
+    mec_robot_params_t p;
+    mec_geom_t g;
+    mec_odom_t a;
+    mec_odom_t b;
+    const mec_pose_t start = make_pose(1.0, 2.0, 0.3);
+    uint32_t ca[4] = {100u, 200u, 300u, 400u};
+    uint32_t cb[4] = {65530u, 65500u, 65535u, 65000u};
+    int bits;
+    int t;
+    int i;
+    (void)state;
+    for (bits = 16; bits <= 32; bits += 16) {
+        robot_thesis(&p);
+        p.encoder_bits = bits;
+        if (bits == 32) {
+            cb[0] = 4294967290u;
+            cb[1] = 4294967000u;
+            cb[2] = 4294967295u;
+            cb[3] = 4294900000u;
+        }
+        setup_robot(&p, &g, &a);
+        setup_robot(&p, &g, &b);
+        assert_int_equal(mec_odom_reset(&a, &start, ca), MEC_OK);
+        assert_int_equal(mec_odom_reset(&b, &start, cb), MEC_OK);
+        for (t = 0; t < 2000; t++) {
+            static const int32_t step[4] = {37, -29, 41, -13};
+            for (i = 0; i < 4; i++) {
+                ca[i] += (uint32_t)step[i];
+                cb[i] += (uint32_t)step[i];
+                if (bits == 16) {
+                    ca[i] &= 0xFFFFu;
+                    cb[i] &= 0xFFFFu;
+                }
+            }
+            assert_int_equal(mec_odom_update(&a, ca), MEC_OK);
+            assert_int_equal(mec_odom_update(&b, cb), MEC_OK);
+        }
+        assert_true(a.pose.x_q32_m == b.pose.x_q32_m);
+        assert_true(a.pose.y_q32_m == b.pose.y_q32_m);
+        assert_true(a.pose.heading == b.pose.heading);
+        assert_true(a.pose.x_q32_m != start.x_q32_m);
+    }
+}
+
+static void test_refused_steps(void **state)
+{
+    mec_robot_params_t p;
+    mec_geom_t g;
+    mec_odom_t o;
+    mec_pose_t before;
+    const mec_pose_t start = make_pose(0.0, 0.0, 0.0);
+    uint32_t c[4] = {0u, 0u, 0u, 0u};
+    (void)state;
+    robot_kit(&p); /* 32-bit counters */
+    setup_robot(&p, &g, &o);
+    assert_int_equal(mec_odom_reset(&o, &start, c), MEC_OK);
+    /* a delta beyond MEC_ODOM_MAX_DELTA_COUNTS */
+    c[2] = (uint32_t)MEC_ODOM_MAX_DELTA_COUNTS + 1u;
+    before = o.pose;
+    assert_int_equal(mec_odom_update(&o, c), MEC_ERR_ODOM_DELTA);
+    assert_memory_equal(&o.pose, &before, sizeof before);
+    assert_int_equal(o.fault_count, 1u);
+    /* the counters were resynchronised: a small step from there is accepted */
+    c[0] += 10u;
+    c[1] += 10u;
+    c[2] += 10u;
+    c[3] += 10u;
+    assert_int_equal(mec_odom_update(&o, c), MEC_OK);
+    assert_true(o.pose.x_q32_m > 0);
+    /* a step of more than 0.5 m: R = 50 mm, 1320 counts per turn -> 5000 counts = 1.19 m */
+    before = o.pose;
+    c[0] += 5000u;
+    c[1] += 5000u;
+    c[2] += 5000u;
+    c[3] += 5000u;
+    assert_int_equal(mec_odom_update(&o, c), MEC_ERR_ODOM_STEP);
+    assert_memory_equal(&o.pose, &before, sizeof before);
+    assert_int_equal(o.fault_count, 2u);
+}
+
+static void test_velocity_and_slip(void **state)
+{
+    mec_robot_params_t p;
+    mec_geom_t g;
+    mec_odom_t o;
+    ref_robot_t r;
+    const mec_pose_t start = make_pose(0.0, 0.0, 0.0);
+    uint32_t c[4] = {0u, 0u, 0u, 0u};
+    int32_t d[4] = {12, -7, 30, 5};
+    double rate[4];
+    int i;
+    int k;
+    (void)state;
+    robot_general(&p);
+    setup_robot(&p, &g, &o);
+    ref_build(&p, &r);
+    assert_int_equal(mec_odom_reset(&o, &start, c), MEC_OK);
+    for (i = 0; i < 4; i++) {
+        c[i] += (uint32_t)d[i];
+        rate[i] = d[i] * r.rad_per_count / r.period_s;
+    }
+    assert_int_equal(mec_odom_update(&o, c), MEC_OK);
+    for (k = 0; k < 3; k++) {
+        double v = 0.0;
+        for (i = 0; i < 4; i++) {
+            v += r.kinv[k][i] * rate[i];
+        }
+        assert_true(fabs(o.vel_q24[k] / 16777216.0 - v) < 1e-6);
+    }
+    {
+        double s = 0.0;
+        for (i = 0; i < 4; i++) {
+            s += r.n[i] * rate[i];
+        }
+        /* these counts are not a rigid motion: the residual is large and must match */
+        assert_true(fabs(s) > 1.0);
+        assert_true(fabs(o.slip_q16_rad_s / 65536.0 - s) < 1e-4);
+    }
+}
+
+static void test_exact_arc(void **state)
+{
+    /* a pure rotation in place followed by a constant twist: exact integration follows the
+     * circle; compare with the closed form of the arc for the same (quantised) wheel angles */
+    mec_robot_params_t p;
+    mec_geom_t g;
+    mec_odom_t o;
+    ref_robot_t r;
+    ref_pose_t rp = {0.0, 0.0, 0.0};
+    const mec_pose_t start = make_pose(0.0, 0.0, 0.0);
+    uint32_t c[4] = {0u, 0u, 0u, 0u};
+    int32_t d[4];
+    int t;
+    int i;
+    (void)state;
+    robot_kit(&p);
+    p.odom_integration = MEC_ODOM_EXACT;
+    p.control_period_us = 20000; /* large steps: 50 Hz, so the arc correction matters */
+    setup_robot(&p, &g, &o);
+    ref_build(&p, &r);
+    assert_int_equal(mec_odom_reset(&o, &start, c), MEC_OK);
+    for (i = 0; i < 4; i++) {
+        /* wheel steps of v_x = 1 m/s with omega = 2 rad/s for 20 ms, rounded to counts */
+        d[i] = (int32_t)lround((r.k[i][0] * 1.0 + r.k[i][2] * 2.0) * 0.02 / r.rad_per_count);
+    }
+    for (t = 0; t < 300; t++) {
+        for (i = 0; i < 4; i++) {
+            c[i] += (uint32_t)d[i];
+        }
+        assert_int_equal(mec_odom_update(&o, c), MEC_OK);
+        ref_step(&r, 1, d, &rp);
+    }
+    printf("exact arc, 300 steps of 20 ms: |pos err| %.3e m\n",
+           hypot(pose_x_m(&o) - rp.x, pose_y_m(&o) - rp.y));
+    assert_true(hypot(pose_x_m(&o) - rp.x, pose_y_m(&o) - rp.y) < 1e-6);
+    assert_true(fabs(heading_err(&o, rp.psi)) < 1e-8);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_configure_refuses),
+        cmocka_unit_test(test_counter_wrap_is_seamless),
+        cmocka_unit_test(test_refused_steps),
+        cmocka_unit_test(test_velocity_and_slip),
+        cmocka_unit_test(test_exact_arc),
+        cmocka_unit_test(test_one_hour_random_drive),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,33 @@
+"""The upload benchmark's building blocks: CAN frame lengths within the bounds of the CAN
+specification, and a short windowed upload against the C robot that beats the mission
+protocol over the same link model."""
+
+from __future__ import annotations
+
+import random
+
+from mecanum.link import bench
+
+
+def test_can_frame_bits_within_specification_bounds():
+    rng = random.Random(3)
+    for _ in range(300):
+        n = rng.randint(0, 8)
+        data = bytes(rng.randrange(256) for _ in range(n))
+        fid = rng.randrange(1 << 29)
+        bits = bench.can_frame_bits(fid, data)
+        # extended data frame: 64 + 8n bits unstuffed plus 3 of interframe space; stuffing adds
+        # at most one bit per four after the first of the 54 + 8n stuffed bits
+        assert 67 + 8 * n <= bits <= 67 + 8 * n + (54 + 8 * n - 1) // 4
+    # all-recessive identifier and 0xFF data stuff heavily, zeros as well
+    assert bench.can_frame_bits((1 << 29) - 1, b"\xff" * 8) > bench.can_frame_bits(0x155AAAA, b"\x55" * 8)
+
+
+def test_windowed_upload_beats_mission_protocol_on_a_latent_link():
+    link = bench.LINKS["serial"]
+    w = bench.run_windowed(link, "mavlink", 60, 64)
+    m = bench.run_mission(link, 60)
+    assert w["time_s"] * 5 < m["time_s"]
+    assert 0.6 < w["efficiency"] < 40 / 52
+    c = bench.run_windowed(bench.LINKS["can"], "can", 60, 64)
+    assert 0.3 < c["efficiency"] < 40 / (5 * 16 + 12)
