@@ -122,7 +122,8 @@ FW_TEST_CC_clang        := clang
 FW_TEST_CC_asan-ubsan   := gcc
 FW_TEST_FLAGS_gcc        := -O2 -DMEC_TEST_FULL_SWEEP=1
 FW_TEST_FLAGS_clang      := -O2
-FW_TEST_FLAGS_asan-ubsan := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all
+FW_TEST_FLAGS_asan-ubsan := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all \
+                            -DMEC_FIX_FORCE_16X16_MUL=1
 FW_TEST_LIBS := -lcmocka -lm
 
 define FW_TEST_RULES

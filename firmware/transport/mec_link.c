@@ -2,6 +2,7 @@
  * mec_link.c - MAVLink 2 and CAN adapters of the upload session (contract in mec_link.h).
  */
 #include "mec_link.h"
+#include "mec_f32.h"
 
 #include <string.h>
 
@@ -61,6 +62,8 @@ int mec_link_mav_reply(const mec_link_mav_t *l, const mec_upload_reply_t *r, mav
     }
     return 0;
 }
+
+static int param_standard(mec_link_mav_t *l, const mavlink_message_t *in, mavlink_message_t *reply);
 
 static int targets_us(const mec_link_mav_t *l, uint8_t sys, uint8_t comp)
 {
@@ -155,6 +158,13 @@ int mec_link_mav_handle(mec_link_mav_t *l, uint32_t now_ms, const mavlink_messag
         (void)mavlink_msg_mec_param_value_encode_chan(l->system_id, l->component_id, l->chan, reply, &v);
         return 1;
     }
+    case MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
+    case MAVLINK_MSG_ID_PARAM_REQUEST_READ:
+    case MAVLINK_MSG_ID_PARAM_SET:
+        if (l->params == NULL) {
+            return MEC_ERR_UNSUPPORTED;
+        }
+        return param_standard(l, in, reply);
     case MAVLINK_MSG_ID_MEC_COMMAND: {
         mavlink_mec_command_t m;
         mavlink_mec_identity_t id;
@@ -203,6 +213,114 @@ void mec_link_mav_refused(const mec_link_mav_t *l, uint32_t msgid, mec_status_t 
     m.kind = (uint8_t)MEC_EVENT_KIND_REFUSED;
     m.flag = 0u;
     (void)mavlink_msg_mec_event_encode_chan(l->system_id, l->component_id, l->chan, out, &m);
+}
+
+static void param_value_msg(const mec_link_mav_t *l, uint32_t index, mavlink_message_t *out)
+{
+    mavlink_param_value_t v;
+    const mec_param_desc_t *d = mec_param_info(index);
+    int32_t value = 0;
+    uint32_t bits;
+    size_t i;
+    memset(&v, 0, sizeof v);
+    (void)mec_param_get(l->params->params, index, &value);
+    bits = mec_f32_from_i32(value);
+    memcpy(&v.param_value, &bits, sizeof bits); /* the float's bits, no float arithmetic */
+    v.param_count = (uint16_t)MEC_PARAM_COUNT;
+    v.param_index = (uint16_t)index;
+    v.param_type = (uint8_t)MAV_PARAM_TYPE_INT32;
+    for (i = 0u; d != NULL && d->name[i] != '\0' && i < sizeof v.param_id; ++i) {
+        v.param_id[i] = d->name[i];
+    }
+    (void)mavlink_msg_param_value_encode_chan(l->system_id, l->component_id, l->chan, out, &v);
+}
+
+int mec_link_mav_poll(mec_link_mav_t *l, mavlink_message_t *out)
+{
+    if (l->refused_pending != 0u) {
+        l->refused_pending = 0u;
+        mec_link_mav_refused(l, (uint32_t)l->refused_index, l->refused_status, out);
+        /* The event's value names the parameter index, not a message id. */
+        return 1;
+    }
+    if (l->params != NULL && l->list_next < l->list_end) {
+        param_value_msg(l, l->list_next, out);
+        ++l->list_next;
+        return 1;
+    }
+    return 0;
+}
+
+static int param_standard(mec_link_mav_t *l, const mavlink_message_t *in, mavlink_message_t *reply)
+{
+    uint32_t index = 0u;
+    switch (in->msgid) {
+    case MAVLINK_MSG_ID_PARAM_REQUEST_LIST: {
+        mavlink_param_request_list_t m;
+        mavlink_msg_param_request_list_decode(in, &m);
+        if (!targets_us(l, m.target_system, m.target_component)) {
+            return MEC_ERR_ARG;
+        }
+        l->list_next = 1u;
+        l->list_end = (uint32_t)MEC_PARAM_COUNT;
+        param_value_msg(l, 0u, reply);
+        return 1;
+    }
+    case MAVLINK_MSG_ID_PARAM_REQUEST_READ: {
+        mavlink_param_request_read_t m;
+        mec_status_t st = MEC_OK;
+        mavlink_msg_param_request_read_decode(in, &m);
+        if (!targets_us(l, m.target_system, m.target_component)) {
+            return MEC_ERR_ARG;
+        }
+        if (m.param_index >= 0) {
+            index = (uint32_t)m.param_index;
+            st = (index < (uint32_t)MEC_PARAM_COUNT) ? MEC_OK : MEC_ERR_PARAM_INDEX;
+        } else {
+            char name[sizeof m.param_id + 1u];
+            memcpy(name, m.param_id, sizeof m.param_id);
+            name[sizeof m.param_id] = '\0';
+            st = mec_param_find(name, &index);
+        }
+        if (st != MEC_OK) {
+            mec_link_mav_refused(l, (uint32_t)(m.param_index >= 0 ? (uint32_t)m.param_index : 0xFFFFu), st, reply);
+            return 1;
+        }
+        param_value_msg(l, index, reply);
+        return 1;
+    }
+    default: { /* MAVLINK_MSG_ID_PARAM_SET */
+        mavlink_param_set_t m;
+        char name[sizeof m.param_id + 1u];
+        uint32_t bits;
+        int32_t value = 0;
+        mec_status_t st;
+        mavlink_msg_param_set_decode(in, &m);
+        if (!targets_us(l, m.target_system, m.target_component)) {
+            return MEC_ERR_ARG;
+        }
+        memcpy(name, m.param_id, sizeof m.param_id);
+        name[sizeof m.param_id] = '\0';
+        st = mec_param_find(name, &index);
+        if (st != MEC_OK) {
+            mec_link_mav_refused(l, 0xFFFFu, st, reply);
+            return 1;
+        }
+        memcpy(&bits, &m.param_value, sizeof bits);
+        st = (m.param_type == (uint8_t)MAV_PARAM_TYPE_INT32) ? mec_i32_from_f32(bits, &value)
+                                                              : MEC_ERR_PARAM_TYPE;
+        if (st == MEC_OK) {
+            st = mec_param_set(l->params->params, l->params->geom, index, value);
+        }
+        if (st != MEC_OK) {
+            l->refused_pending = 1u;
+            l->refused_index = (uint16_t)index;
+            l->refused_status = st;
+        }
+        param_value_msg(l, index, reply);
+        return 1;
+    }
+    }
 }
 
 void mec_link_mav_build_id(const mec_link_mav_t *l, mavlink_message_t *out)

@@ -7,7 +7,11 @@
  *
  * Handled: MEC_TRAJ_BEGIN, _SEGMENT (CAN: its six frames), _END, _ABORT; MEC_PARAM_GET and
  * MEC_PARAM_SET (answered with MEC_PARAM_VALUE: the value after the request and 0 or the
- * refusal's code); and MEC_COMMAND with MEC_CMD_IDENTIFY, answered with MEC_IDENTITY (then call the *_build_id function for
+ * refusal's code); on MAVLink also the standard parameter protocol (PARAM_REQUEST_LIST,
+ * PARAM_REQUEST_READ, PARAM_SET, answered with PARAM_VALUE; values are MAV_PARAM_TYPE_INT32
+ * carried "C-cast" as the nearest float, as ArduPilot does, which MAVProxy and
+ * QGroundControl read; a refused PARAM_SET is answered with the unchanged PARAM_VALUE and a
+ * MEC_EVENT giving the reason); and MEC_COMMAND with MEC_CMD_IDENTIFY, answered with MEC_IDENTITY (then call the *_build_id function for
  * MEC_BUILD_ID). The other commands belong to the control layer and are not handled here.
  *
  * Return values of the handle functions: 1 when *reply holds a message to send, 0 when there
@@ -47,6 +51,13 @@ typedef struct mec_link_mav {
     mec_upload_t *upload;
     mec_link_params_t *params;      /* may be NULL */
     mec_link_identity_t identity;
+    /* Messages still to send after a handle call (mec_link_mav_poll): a parameter list being
+     * streamed and the MEC_EVENT that explains a refused PARAM_SET. */
+    uint32_t list_next;
+    uint32_t list_end;
+    uint32_t refused_pending;
+    uint16_t refused_index;
+    mec_status_t refused_status;
     uint8_t system_id;      /* ours: messages must target it */
     uint8_t component_id;
     uint8_t chan;           /* MAVLink channel used to encode replies */
@@ -54,6 +65,10 @@ typedef struct mec_link_mav {
 
 int mec_link_mav_handle(mec_link_mav_t *l, uint32_t now_ms, const mavlink_message_t *in,
                         mavlink_message_t *reply);
+
+/* The next message still to send after mec_link_mav_handle (see list_next above): returns 1
+ * with *out filled, 0 when nothing is left. Call it until it returns 0. */
+int mec_link_mav_poll(mec_link_mav_t *l, mavlink_message_t *out);
 
 /* Encodes a session reply (from mec_upload_poll, for instance) as MEC_TRAJ_ACK/RESULT.
  * Returns 1, or 0 for a reply of kind NONE. */

@@ -9,7 +9,8 @@
  *   T <ms>         the clock jumps to ms; session timeouts are polled -> replies as above
  *   Q <traj_id>    takes the READY trajectory and releases it again ->
  *                  "Q <status> <segment count> <crc32 of its records>"
- *   (MEC_PARAM_GET / MEC_PARAM_SET work on the default parameters of mec_params.h;
+ *   (MEC_PARAM_GET / MEC_PARAM_SET and MAVLink's PARAM_* work on the default parameters of
+ *   mec_params.h; a streamed parameter list is sent in full after the request;
  *   MEC_COMMAND with MEC_CMD_IDENTIFY is answered with MEC_IDENTITY and MEC_BUILD_ID; the
  *   version and build hash come from MEC_FW_VERSION_MAJOR/_MINOR/_PATCH and MEC_BUILD_HASH,
  *   set by transport.mk)
@@ -135,6 +136,9 @@ static void on_mavlink(const char *hex)
                     mec_link_mav_build_id(&mav, &out);
                     send_mav(&out);
                 }
+            }
+            while (mec_link_mav_poll(&mav, &out) == 1) {
+                send_mav(&out);
             }
         }
     }

@@ -9,6 +9,8 @@
  *   L                    layout of mec_traj_segment_t and of the MAVLink segment struct:
  *                        "L <struct> <field> <offset> <size>" lines, then "L end"
  *   H                    "H <MEC_PROTOCOL_HASH32> <sha256>" from the generated header
+ *   F <int32>            "F <hex bits>": mec_f32_from_i32
+ *   I <hex bits>         "I <int32>" or "I E <status>": mec_i32_from_f32
  *   K <hex>              "K <crc32>": the core's mec_upload_crc32 over the bytes
  *   W <hex>              one 40-byte record through mec_upload_record_from_wire and back:
  *                        "W <duration_us> <x_um> ... <alpha_urad_s2> <hex>"
@@ -21,6 +23,7 @@
 #include <string.h>
 
 #include "mec_dispatch.h"
+#include "mec_f32.h"
 #include "mec_protocol_hash.h"
 #include "mecanum/mec_traj.h"
 #include "mecanum/mec_upload.h"
@@ -225,6 +228,16 @@ int main(void)
             do_crc(&line[2]);
         } else if (line[0] == 'W' && line[1] == ' ') {
             do_record(&line[2]);
+        } else if (line[0] == 'F' && line[1] == ' ') {
+            printf("F %08lx\n", (unsigned long)mec_f32_from_i32((int32_t)strtol(&line[2], NULL, 10)));
+        } else if (line[0] == 'I' && line[1] == ' ') {
+            int32_t v = 0;
+            const mec_status_t st = mec_i32_from_f32((uint32_t)strtoul(&line[2], NULL, 16), &v);
+            if (st == MEC_OK) {
+                printf("I %ld\n", (long)v);
+            } else {
+                printf("I E %ld\n", (long)st);
+            }
         } else if (line[0] == 'H') {
             printf("H %08x %s\n", (unsigned)MEC_PROTOCOL_HASH32, MEC_PROTOCOL_SHA256);
         } else {

@@ -16,8 +16,8 @@
 # Nothing generated is committed: every file here is rebuilt when a definition, the generator
 # script or the pinned pymavlink/cantools change.
 #
-# Strictness: our sources and cantools' output build with the full warning set of the core
-# (FW_WARN from firmware/core.mk). MAVLink's own C library (checksum.h, mavlink_helpers.h,
+# Strictness: our sources and cantools' output build with the core's warning set (FW_WARN of
+# firmware/core.mk, included before this file). MAVLink's own C library (checksum.h, mavlink_helpers.h,
 # mavlink_conversions.h and the headers of common.xml) is not clean under -Wconversion and
 # -pedantic (anonymous unions, int-to-uint16 in the CRC, enum values above INT_MAX, addresses
 # of packed members), so its directory is included with -isystem: the warnings stay on for
@@ -30,8 +30,7 @@ TR_XML   := $(TR_PROTO)/mecanum.xml
 TR_DBC   := $(TR_PROTO)/mecanum.dbc
 TR_DEFS  := $(TR_XML) $(TR_DBC)
 TR_LINK_PY := $(wildcard $(ROOT)/host/src/mecanum/link/*.py)
-TR_WARN  := -std=c99 -Wall -Wextra -Werror -Wconversion -Wsign-conversion -Wdouble-promotion \
-            -Wswitch-enum -Wfloat-equal -Wshadow -pedantic
+TR_WARN  := $(FW_WARN)
 TR_CCS   := gcc clang
 # Identity of the firmware programs built here: the host package's version and the first 64
 # bits of the source commit (0 outside a git checkout).
@@ -71,12 +70,20 @@ $(TR_GEN)/transport/mec_dispatch.c: $(TR_DEFS) $(TR_DIR)/gen_dispatch.py $(TR_LI
 	$(PY) $(TR_DIR)/gen_dispatch.py --out $@
 
 # The echo program links the core's upload session for its CRC and record helpers.
-TR_ECHO_SRCS := $(TR_DIR)/mec_proto_echo.c $(TR_DIR)/mec_mavlink_status.c \
+TR_ECHO_SRCS := $(TR_DIR)/mec_proto_echo.c $(TR_DIR)/mec_mavlink_status.c $(TR_DIR)/mec_f32.c \
                 $(TR_GEN)/transport/mec_dispatch.c $(TR_GEN)/can/mecanum_can.c \
                 $(FW_DIR)/src/mec_upload.c
 TR_ECHO_INC  := -I$(TR_GEN) -I$(TR_GEN)/can -I$(TR_DIR) -I$(FW_INC) -isystem $(TR_GEN)/mavlink
 # The robot program links the whole core (its upload session and mec_traj_load as the check).
+# Rewritten only when the identity changes, so that a new commit rebuilds the robot program.
+$(TR_GEN)/build_id.txt: tr-force
+	@mkdir -p $(@D)
+	@echo '$(TR_FW_VERSION) $(TR_BUILD_HASH)' | cmp -s - $@ || echo '$(TR_FW_VERSION) $(TR_BUILD_HASH)' > $@
+.PHONY: tr-force
+tr-force:
+
 TR_ROBOT_SRCS := $(TR_DIR)/mec_link_robot.c $(TR_DIR)/mec_link.c $(TR_DIR)/mec_mavlink_status.c \
+                 $(TR_DIR)/mec_f32.c \
                  $(TR_GEN)/can/mecanum_can.c \
                  $(FW_SRCS)
 TR_C_DEPS := $(TR_GEN)/mavlink/.stamp $(TR_GEN)/mec_protocol_hash.h $(wildcard $(TR_DIR)/*.h) \
@@ -85,7 +92,7 @@ define TR_CC_RULES
 $(BUILD)/transport/$(1)/mec_proto_echo: $(TR_ECHO_SRCS) $(TR_C_DEPS)
 	@mkdir -p $$(@D)
 	$(1) $(TR_WARN) -O1 $(TR_ECHO_INC) $(TR_ECHO_SRCS) -o $$@
-$(BUILD)/transport/$(1)/mec_link_robot: $(TR_ROBOT_SRCS) $(TR_C_DEPS) $(FW_HDRS)
+$(BUILD)/transport/$(1)/mec_link_robot: $(TR_ROBOT_SRCS) $(TR_C_DEPS) $(FW_HDRS) $(TR_GEN)/build_id.txt
 	@mkdir -p $$(@D)
 	$(1) $(TR_WARN) -O2 $(FW_CORE_DEFS) $(TR_IDENT_DEFS) $(TR_ECHO_INC) $(TR_ROBOT_SRCS) -o $$@
 endef

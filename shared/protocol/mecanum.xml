@@ -134,7 +134,7 @@
     </message>
     <message id="44004" name="MEC_EVENT">
       <description>A fault or limit event, sent once when it happens.</description>
-      <field type="int32_t" name="value">The value that triggered the event, in the unit of the limit concerned.</field>
+      <field type="int32_t" name="value">The value that triggered the event, in the unit of the limit concerned; for a refusal, the id of the refused message, or the index of the refused parameter.</field>
       <field type="uint16_t" name="error" enum="MEC_ERROR">Error code of a refusal, else 0.</field>
       <field type="uint8_t" name="kind" enum="MEC_EVENT_KIND">What happened.</field>
       <field type="uint8_t" name="flag" enum="MEC_FAULT">The fault or limit flag concerned, 0 for a refusal.</field>

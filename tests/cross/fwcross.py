@@ -82,12 +82,11 @@ def random_params(draw) -> dict:
     else:
         one = st.one_of(st.integers(-175_000, -5_000), st.integers(5_000, 175_000))
         deltas = [draw(one) for _ in range(4)]
-    # The motor is drawn through C_u = N M_stall / U_n at the wheel, from 0.012 N m/V up: a
-    # weaker drive cannot meet 1 mV with torques rounded to Q15.16 N m (see
-    # test_weak_motor_voltage_error in test_fw_motion.py).
+    # The motor is drawn through C_u = N M_stall / U_n at the wheel, from 0.0015 N m/V (about
+    # the thesis's direct drive) up: U = M / C_u amplifies the torque's rounding by 1 / C_u.
     u_n = draw(st.integers(3_000, 48_000))
     gear = draw(st.integers(1_000, 100_000))
-    cu = draw(st.floats(0.012, 1.0))
+    cu = draw(st.floats(0.0015, 1.0))
     stall = max(2, min(2_000_000_000, round(cu * (u_n / 1000) / (gear / 1000) * 1e6)))
     return {
         "wheel_x_um": xs, "wheel_y_um": ys, "roller_angle_mdeg": deltas,
@@ -100,7 +99,9 @@ def random_params(draw) -> dict:
         "motor_voltage_nom_mv": u_n,
         "motor_torque_stall_unm": stall,
         "motor_torque_nom_unm": draw(st.integers(1, stall - 1)),
-        "motor_speed_nom_mrad_s": draw(st.integers(100_000, 2_000_000)),
+        # Nominal speed from a wheel speed of 10..200 rad/s through the gearbox, so the drive
+        # can move the robot at all.
+        "motor_speed_nom_mrad_s": round(gear * draw(st.floats(10.0, 200.0))),
         "gear_ratio_milli": gear,
         "supply_limit_mv": draw(st.integers(3_000, 48_000)),
         "encoder_cpr": draw(st.integers(64, 200_000)),
@@ -113,9 +114,9 @@ def refusal_is_justified(code: int, params: dict) -> bool:
     """Whether a refusal of ``params`` by mec_geom_compute is one its header allows.
 
     MEC_ERR_GEOM_RANK needs K near rank 3 deficiency (the core inverts K^T K in fixed point,
-    so "near" is allowed: condition number above 1e4); MEC_ERR_GEOM_CONDITION needs a derived
-    quantity near the edge of its Q-format (within a factor 2, since the core may keep a
-    different intermediate than the model).
+    so "near" is allowed: condition number above 1e4); MEC_ERR_GEOM_MOTOR and
+    MEC_ERR_GEOM_CONDITION need a derived quantity within a factor 2 of its documented limit
+    (the core rounds its intermediates differently from the model).
     """
     try:
         robot = fwp.params_to_robot(CORE, params)
@@ -135,10 +136,11 @@ def refusal_is_justified(code: int, params: dict) -> bool:
         Mr = np.array([[m, 0, -c[1]], [0, m, c[0]], [-c[1], c[0], robot.I_z_kg_m2]])
         ff_acc = A @ Mr + robot.J_w33_kg_m2 * K
         ff_cen = A[:, :2] @ c
-        cu, cv = robot.cu_n_m_per_v, robot.cv_n_m_s_per_rad
-        ratios = [np.abs(K).max() / 512, np.abs(np.linalg.pinv(K)).max() / 2,
-                  np.abs(ff_acc).max() / 16, np.abs(ff_cen).max() / 2,
-                  (1 / cu) / 2048, (cv / cu) / 128, cu / 128, cv / 128]
+        # The documented limits of mec_geometry.h: |K| < 512 rad/m, |K^+| < 1, feedforward
+        # entries < 16 N m per m/s^2 (ff_acc, ff_cor) and < 1 N m per (rad/s)^2 (ff_cen).
+        ratios = [np.abs(K).max() / 512, np.abs(np.linalg.pinv(K)).max() / 1,
+                  np.abs(ff_acc).max() / 16, robot.J_w33_kg_m2 * np.abs(K[:, :2]).max() / 16,
+                  np.abs(ff_cen).max() / 1]
         return max(ratios) > 0.5
     return False
 

@@ -325,7 +325,7 @@ def test_allocation(arm: Arm, robot: tuple[dict, Any]) -> None:
     assert {0, 1, 3} <= flags_seen
 
 
-# ---- fixed-point helpers and sin/cos -----------------------------------------------------------
+# ---- fixed-point arithmetic and sin/cos -----------------------------------------------------------
 
 def test_sincos_and_wide_arithmetic(arm: Arm) -> None:
     rng = np.random.default_rng(SEED + 4)

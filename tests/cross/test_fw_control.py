@@ -23,9 +23,9 @@ from fwcross import CORE, FFI, LIB, TOL_RATE_RAD_S, TOL_VOLT_V, profile_params
 from mecanum.fw import params as fwp
 from mecanum.fw.oracle import saturate, traj_coefficient_peak
 from mecanum.fw.q import bangle_to_rad
-from mecanum.model import allocation, kinematics
+from mecanum.model import allocation
 
-PROPS = settings(max_examples=25, deadline=None, derandomize=True)
+PROPS = settings(max_examples=25, deadline=None, derandomize=True, database=None)
 FIELDS = ("x_um", "y_um", "psi_urad", "vx_um_s", "vy_um_s", "omega_urad_s",
           "ax_um_s2", "ay_um_s2", "alpha_urad_s2")
 
@@ -308,3 +308,37 @@ def test_null_pointers_of_the_tick_and_geometry():
     # Idle: zero voltages and the idle flag.
     assert LIB.mec_control_tick(ctl, inp, out) == LIB.MEC_OK
     assert list(out.volt_q16) == [0, 0, 0, 0] and out.flags & LIB.MEC_CTL_FLAG_IDLE
+
+
+def test_init_and_start_refusals_change_nothing():
+    params = profile_params("kit-100mm")
+    ctl = controller(params, (1.0, 2.0, 0.5))
+    before = bytes(FFI.buffer(ctl))
+    bad = dict(params, wheel_radius_um=0)
+    pose = FFI.new("mec_pose_t *")
+    counts = FFI.new("uint32_t[4]")
+    assert LIB.mec_control_init(ctl, fwp.params_struct(CORE, bad), pose, counts) == LIB.MEC_ERR_GEOM_WHEEL_RADIUS
+    assert LIB.mec_control_set_params(ctl, fwp.params_struct(CORE, bad)) == LIB.MEC_ERR_GEOM_WHEEL_RADIUS
+    assert LIB.mec_control_init(ctl, FFI.NULL, pose, counts) == LIB.MEC_ERR_NULL
+    assert bytes(FFI.buffer(ctl)) == before
+    # A refused trajectory keeps the controller idle and unchanged, with the bad index.
+    seg = FFI.new("mec_traj_segment_t[]", 2)
+    seg[0].duration_us = 1_000_000
+    seg[1].duration_us = 0
+    start = FFI.new("mec_traj_point_t *")
+    idx = FFI.new("uint32_t *", 99)
+    assert LIB.mec_control_start(ctl, start, seg, 2, idx) == LIB.MEC_ERR_TRAJ_DURATION
+    assert idx[0] == 1
+    assert LIB.mec_control_start(ctl, start, seg, 0, idx) == LIB.MEC_ERR_TRAJ_EMPTY
+    assert LIB.mec_control_start(FFI.NULL, start, seg, 1, idx) == LIB.MEC_ERR_NULL
+    assert bytes(FFI.buffer(ctl)) == before
+
+
+def test_saturation_with_a_limit_at_or_below_zero_gives_zero_and_both_flags():
+    params = profile_params("kit-100mm")
+    geom = fwp.compute_geometry(CORE, params)
+    for limit in (0, -1, -(2**31)):
+        u = FFI.new("int32_t[4]", [100000, -5, 7, 2**31 - 1])
+        flags = LIB.mec_alloc_saturate(geom, u, limit)
+        assert list(u) == [0, 0, 0, 0]
+        assert flags == LIB.MEC_ALLOC_SAT_NULL | LIB.MEC_ALLOC_SAT_SCALED

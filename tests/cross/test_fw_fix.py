@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from mecanum.fw import core as fwcore
 from mecanum.fw.q import bangle_to_rad, rad_to_bangle
 
-PROPS = settings(max_examples=300, deadline=None, derandomize=True)
+PROPS = settings(max_examples=300, deadline=None, derandomize=True, database=None)
 
 I32 = st.integers(-(2**31), 2**31 - 1)
 I64 = st.integers(-(2**63), 2**63 - 1)

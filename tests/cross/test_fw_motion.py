@@ -24,7 +24,7 @@ from mecanum.fw import params as fwp
 from mecanum.fw.oracle import minmax_null_step, saturate
 from mecanum.model import allocation, dynamics, kinematics
 
-PROPS = settings(max_examples=40, deadline=None, derandomize=True,
+PROPS = settings(max_examples=100, deadline=None, derandomize=True, database=None,
                  suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 N_STATES = 3000
 
@@ -212,16 +212,24 @@ def test_random_geometry_feedforward_is_the_model_optimum(params, seed):
     fx = fixture_from_params("random", params)
     rng = np.random.default_rng(seed)
     nus, accs = body_states(rng, 30)
+    # Half of them slow and gentle, so every drive (some need volts per mm/s) has unsaturated
+    # states to compare.
+    nus[:10] *= 0.05
+    nus[10:15] *= 1e-3
+    accs[:15] *= 1e-3
     n = model_null_in_core_sign(fx)
+    checked = 0
     for nu, acc in zip(nus, accs):
         dnu, dacc, torque, _rate, volt = core_voltages(fx, nu, acc)
         m_t, m_u = model_feedforward(fx.robot, dnu, dacc)
         if np.max(np.abs(m_u)) > fx.robot.supply_voltage_limit_v:
             continue
+        checked += 1
         assert np.max(np.abs(volt - m_u)) <= TOL_VOLT_V
         # Optimality: no null-space step lowers the energy, i.e. the torques carry no
         # component along n beyond rounding.
         assert abs(torque @ n) <= 4 * 2.0**-LIB.MEC_FRAC_TORQUE_FF + 1e-6 * np.abs(torque).sum()
+    assert checked > 0
 
 
 # ---- supply saturation ---------------------------------------------------------------------

@@ -23,7 +23,7 @@ from fwcross import CORE, FFI, LIB, fixture_from_params, profile_params
 from mecanum.fw import params as fwp
 from mecanum.fw.oracle import counter_delta, encoder_counts, reference_poses, smooth_drive
 
-PROPS = settings(max_examples=60, deadline=None, derandomize=True)
+PROPS = settings(max_examples=60, deadline=None, derandomize=True, database=None)
 TOL_POS_M = 1e-3
 TOL_PSI_RAD = 1e-4
 STEPS_HOUR = 3_600_000

@@ -21,7 +21,7 @@ from mecanum.fw.q import bangle_to_rad
 
 CORE = fwcore.load()
 FFI, LIB = CORE.ffi, CORE.lib
-PROPS = settings(max_examples=60, deadline=None, derandomize=True)
+PROPS = settings(max_examples=60, deadline=None, derandomize=True, database=None)
 
 # Tolerances on the evaluated reference. Each is a few units of the format the core evaluates
 # in (Q11.20 m offsets, Q5.26 turns, Q7.24 velocity, Q11.20 acceleration), and small against

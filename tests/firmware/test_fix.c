@@ -207,6 +207,17 @@ static void test_multiply(void **state)
             }
         }
     }
+    for (i = 0; i < N_EDGES32; i++) {
+        for (j = 0; j < N_EDGES32; j++) {
+            const int32_t a = edges32[i];
+            const int32_t b = edges32[j];
+            assert_true(mec_mul_s32_s64(a, b) == (int64_t)((i128)a * b));
+            assert_true(mec_mul_u32_u64((uint32_t)a, (uint32_t)b) == (uint64_t)((i128)(uint32_t)a * (uint32_t)b));
+            assert_true(mec_mul_s32_u32_s64(a, (uint32_t)b) == (int64_t)((i128)a * (uint32_t)b));
+        }
+    }
+    assert_true(mec_mul_u32_u64(0xFFFFFFFFu, 0xFFFFFFFFu) == 0xFFFFFFFE00000001u);
+    assert_true(mec_mul_s32_u32_s64(INT32_MIN, 0xFFFFFFFFu) == -(int64_t)0x7FFFFFFF80000000);
     for (i = 0; i < N_EDGES64; i++) {
         for (j = 0; j < N_EDGES32; j++) {
             for (n = 0; n < 64u; n++) {
@@ -223,6 +234,8 @@ static void test_multiply(void **state)
         n = (unsigned)(rng_next() % 64u);
         assert_true(mec_mul_s64_s32_rshr(a, b, n) == ref_sat64(ref_rshr((i128)a * b, n)));
         assert_true(mec_mul_s32_s64(b, c) == (int64_t)((i128)b * c));
+        assert_true(mec_mul_u32_u64((uint32_t)b, (uint32_t)c) == (uint64_t)((i128)(uint32_t)b * (uint32_t)c));
+        assert_true(mec_mul_s32_u32_s64(b, (uint32_t)c) == (int64_t)((i128)b * (uint32_t)c));
         assert_int_equal(mec_mul_q_s32(b, c, n), ref_sat32(ref_rshr((i128)b * c, n)));
     }
 }

@@ -165,6 +165,7 @@ def test_damaged_trajectory_never_becomes_ready(robot, transport):
     with pytest.raises(UploadError, match="MEC_ERROR_PROTO_CRC") as exc:
         host.raise_for_outcome()
     assert exc.value.code == 702
+    assert host.restarts == 2  # started over twice, the damage persisted, then gave up
     assert robot_crc(robot, 18)[0] == -707
 
 

@@ -25,17 +25,11 @@ void mec_alloc_torques(const mec_geom_t *geom, const mec_body_vel_t *nu, const m
     const int32_t ay = acc->ay_q20_m_s2;
     const int32_t al = acc->alpha_q20_rad_s2;
     int i;
-    /* term by term over the wheels: four accumulators, one coefficient stream (fewer spills) */
-    int64_t s[MEC_WHEELS];
     for (i = 0; i < MEC_WHEELS; ++i) {
-        s[i] = mec_ctl_mul64(geom->ff_acc_q24[i][0], ax) + mec_ctl_mul64(geom->ff_acc_q24[i][1], ay);
-    }
-    for (i = 0; i < MEC_WHEELS; ++i) {
-        s[i] += mec_ctl_mul64(geom->ff_acc_q24[i][2], al) + mec_ctl_mul64(geom->ff_cor_q24[i][0], nhx);
-    }
-    for (i = 0; i < MEC_WHEELS; ++i) {
-        s[i] += mec_ctl_mul64(geom->ff_cor_q24[i][1], nhy) + mec_ctl_mul64(geom->ff_cen_q30[i], nw2);
-        torque_q20[i] = mec_ctl_rshr32_sat(s[i], 24u);
+        const int64_t s = mec_ctl_mul64(geom->ff_acc_q24[i][0], ax) + mec_ctl_mul64(geom->ff_acc_q24[i][1], ay) +
+                          mec_ctl_mul64(geom->ff_acc_q24[i][2], al) + mec_ctl_mul64(geom->ff_cor_q24[i][0], nhx) +
+                          mec_ctl_mul64(geom->ff_cor_q24[i][1], nhy) + mec_ctl_mul64(geom->ff_cen_q30[i], nw2);
+        torque_q20[i] = mec_ctl_rshr32_sat(s, 24u);
     }
 }
 

@@ -28,6 +28,8 @@ extern int64_t mec_rshr_s64(int64_t x, uint32_t n);
 extern int32_t mec_shl_sat_s32(int32_t x, uint32_t n);
 extern int64_t mec_shl_sat_s64(int64_t x, uint32_t n);
 extern int64_t mec_mul_s32_s64(int32_t a, int32_t b);
+extern uint64_t mec_mul_u32_u64(uint32_t a, uint32_t b);
+extern int64_t mec_mul_s32_u32_s64(int32_t a, uint32_t b);
 extern int32_t mec_mul_q_s32(int32_t a, int32_t b, uint32_t n);
 
 /* ---- 64 x 32 multiply ---- */

@@ -164,14 +164,64 @@ MEC_FIX_INLINE_SPEC int64_t mec_shl_sat_s64(int64_t x, uint32_t n)
 
 /* ---- multiplication ---- */
 
+/*
+ * Cortex-M0+ (ARMv6-M) has a 32x32->32 MULS but no long multiply, so a 64-bit product there is a
+ * call to libgcc's general 64x64 multiply (about 50 instructions). Four 16x16->32 products and a
+ * few adds do it in about 20. MEC_FIX_FORCE_16X16_MUL selects the same path on any target, so
+ * the host tests run it too (the sanitizer build does); both paths give identical results.
+ */
+#if defined(__ARM_ARCH_6M__) || defined(MEC_FIX_FORCE_16X16_MUL)
+#define MEC_FIX_MUL_16X16 1
+#else
+#define MEC_FIX_MUL_16X16 0
+#endif
+
+MEC_FIX_INLINE_SPEC uint64_t mec_mul_u32_u64(uint32_t a, uint32_t b)
+{
+#if MEC_FIX_MUL_16X16
+    const uint32_t al = a & 0xFFFFu;
+    const uint32_t ah = a >> 16;
+    const uint32_t bl = b & 0xFFFFu;
+    const uint32_t bh = b >> 16;
+    const uint32_t ll = al * bl;
+    const uint32_t lh = al * bh;
+    const uint32_t hl = ah * bl;
+    const uint32_t mid = lh + hl; /* may carry out of 32 bits: worth 2^48 */
+    const uint32_t mid_carry = (mid < lh) ? 0x10000u : 0u;
+    const uint32_t lo = ll + (mid << 16);
+    const uint32_t hi = ah * bh + (mid >> 16) + mid_carry + ((lo < ll) ? 1u : 0u);
+    return ((uint64_t)hi << 32) | lo;
+#else
+    return (uint64_t)a * (uint64_t)b;
+#endif
+}
+
 MEC_FIX_INLINE_SPEC int64_t mec_mul_s32_s64(int32_t a, int32_t b)
 {
+#if MEC_FIX_MUL_16X16
+    const uint32_t ua = (a < 0) ? 0u - (uint32_t)a : (uint32_t)a;
+    const uint32_t ub = (b < 0) ? 0u - (uint32_t)b : (uint32_t)b;
+    const uint64_t p = mec_mul_u32_u64(ua, ub); /* <= 2^62 */
+    return ((a < 0) != (b < 0)) ? -(int64_t)p : (int64_t)p;
+#else
     return (int64_t)a * (int64_t)b;
+#endif
+}
+
+MEC_FIX_INLINE_SPEC int64_t mec_mul_s32_u32_s64(int32_t a, uint32_t b)
+{
+#if MEC_FIX_MUL_16X16
+    const uint32_t ua = (a < 0) ? 0u - (uint32_t)a : (uint32_t)a;
+    const uint64_t p = mec_mul_u32_u64(ua, b); /* < 2^63 */
+    return (a < 0) ? -(int64_t)p : (int64_t)p;
+#else
+    return (int64_t)a * (int64_t)b;
+#endif
 }
 
 MEC_FIX_INLINE_SPEC int32_t mec_mul_q_s32(int32_t a, int32_t b, uint32_t n)
 {
-    return mec_sat_s32(mec_rshr_s64((int64_t)a * (int64_t)b, n));
+    return mec_sat_s32(mec_rshr_s64(mec_mul_s32_s64(a, b), n));
 }
 
 #endif /* MECANUM_MEC_FIX_INLINE_H */

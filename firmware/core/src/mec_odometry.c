@@ -195,17 +195,17 @@ mec_status_t mec_odom_reset(mec_odom_t *odom, const mec_pose_t *pose,
  * Sum over the wheels of d_i * gain_i, gain in Q(f): *hi_sum in Q(f - 32), *lo_sum in Q(f), so
  * the value is hi_sum 2^32 + lo_sum. |d| <= 2^24: |hi_sum| < 2^57, |lo_sum| < 2^58.
  */
-static void mec_odom_dot(const mec_odom_gain_row_t *row, const int32_t d[MEC_WHEELS],
+static inline void mec_odom_dot(const mec_odom_gain_row_t *row, const int32_t d[MEC_WHEELS],
                          int64_t *hi_sum, int64_t *lo_sum)
 {
-    *hi_sum = (int64_t)d[0] * row->hi[0] + (int64_t)d[1] * row->hi[1] +
-              (int64_t)d[2] * row->hi[2] + (int64_t)d[3] * row->hi[3];
-    *lo_sum = (int64_t)d[0] * (int64_t)row->lo[0] + (int64_t)d[1] * (int64_t)row->lo[1] +
-              (int64_t)d[2] * (int64_t)row->lo[2] + (int64_t)d[3] * (int64_t)row->lo[3];
+    *hi_sum = mec_mul_s32_s64(d[0], row->hi[0]) + mec_mul_s32_s64(d[1], row->hi[1]) +
+              mec_mul_s32_s64(d[2], row->hi[2]) + mec_mul_s32_s64(d[3], row->hi[3]);
+    *lo_sum = mec_mul_s32_u32_s64(d[0], row->lo[0]) + mec_mul_s32_u32_s64(d[1], row->lo[1]) +
+              mec_mul_s32_u32_s64(d[2], row->lo[2]) + mec_mul_s32_u32_s64(d[3], row->lo[3]);
 }
 
 /* round(value / 2^32) of mec_odom_dot's value. */
-static int64_t mec_odom_dot_q_minus32(const mec_odom_gain_row_t *row, const int32_t d[MEC_WHEELS])
+static inline int64_t mec_odom_dot_q_minus32(const mec_odom_gain_row_t *row, const int32_t d[MEC_WHEELS])
 {
     int64_t hi;
     int64_t lo;
@@ -214,9 +214,9 @@ static int64_t mec_odom_dot_q_minus32(const mec_odom_gain_row_t *row, const int3
 }
 
 /* 1/6 and 1/20 in Q32 for sin(u)/u = 1 - u^2/6 (1 - u^2/20) + O(u^6/5040). */
-#define MEC_ODOM_INV6_Q32 ((int64_t)715827883)
-#define MEC_ODOM_INV20_Q32 ((int64_t)214748365)
-#define MEC_ODOM_PI_4_Q32 ((int64_t)3373259426)
+#define MEC_ODOM_INV6_Q32 ((int32_t)715827883)
+#define MEC_ODOM_INV20_Q32 ((int32_t)214748365)
+#define MEC_ODOM_PI_4_Q32 ((uint32_t)3373259426u)
 #define MEC_ODOM_TURN_LIMIT_Q64 ((int64_t)MEC_ODOM_MAX_STEP_BANGLE * 4294967296)
 
 mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS])
@@ -242,13 +242,22 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
     if ((odom == NULL) || (counts == NULL)) {
         return MEC_ERR_NULL;
     }
-    for (i = 0; i < MEC_WHEELS; i++) {
-        const uint32_t diff = counts[i] - odom->last_counts[i];
-        d[i] = (odom->counter_bits == 16u) ? mec_s32_from_u16((uint16_t)diff) : mec_s32_from_u32(diff);
-        if ((d[i] > MEC_ODOM_MAX_DELTA_COUNTS) || (d[i] < -MEC_ODOM_MAX_DELTA_COUNTS)) {
-            fault = 1;
+    if (odom->counter_bits == 16u) {
+        for (i = 0; i < MEC_WHEELS; i++) {
+            /* a 16-bit delta is within +-2^15, always below the limit */
+            d[i] = mec_s32_from_u16((uint16_t)(counts[i] - odom->last_counts[i]));
+            odom->last_counts[i] = counts[i];
         }
-        odom->last_counts[i] = counts[i];
+    } else {
+        for (i = 0; i < MEC_WHEELS; i++) {
+            /* |d| <= limit  <=>  d + limit in [0, 2 limit], one unsigned compare */
+            const uint32_t diff = counts[i] - odom->last_counts[i];
+            if (diff + (uint32_t)MEC_ODOM_MAX_DELTA_COUNTS > 2u * (uint32_t)MEC_ODOM_MAX_DELTA_COUNTS) {
+                fault = 1;
+            }
+            d[i] = mec_s32_from_u32(diff);
+            odom->last_counts[i] = counts[i];
+        }
     }
     if (fault) {
         odom->fault_count++;
@@ -283,18 +292,18 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
     if (odom->integration == (int32_t)MEC_ODOM_EXACT) {
         /* u = dpsi / 2 = dturn * pi (rad); |u| <= pi / 8 by the step limit */
         const int32_t turns_q32 = (int32_t)mec_rshr_s64(dturn, 32u);
-        const int32_t u_q30 = (int32_t)mec_rshr_s64((int64_t)turns_q32 * MEC_ODOM_PI_4_Q32, 32u);
-        const int32_t u2_q30 = (int32_t)mec_rshr_s64((int64_t)u_q30 * u_q30, 30u);
-        const int32_t b_q30 = MEC_UNIT_ONE - (int32_t)mec_rshr_s64(u2_q30 * MEC_ODOM_INV20_Q32, 32u);
-        const int32_t a_q30 = (int32_t)mec_rshr_s64(u2_q30 * MEC_ODOM_INV6_Q32, 32u);
-        const int32_t sinc_q30 = MEC_UNIT_ONE - (int32_t)mec_rshr_s64((int64_t)a_q30 * b_q30, 30u);
+        const int32_t u_q30 = (int32_t)mec_rshr_s64(mec_mul_s32_u32_s64(turns_q32, MEC_ODOM_PI_4_Q32), 32u);
+        const int32_t u2_q30 = (int32_t)mec_rshr_s64(mec_mul_s32_s64(u_q30, u_q30), 30u);
+        const int32_t b_q30 = MEC_UNIT_ONE - (int32_t)mec_rshr_s64(mec_mul_s32_s64(u2_q30, MEC_ODOM_INV20_Q32), 32u);
+        const int32_t a_q30 = (int32_t)mec_rshr_s64(mec_mul_s32_s64(u2_q30, MEC_ODOM_INV6_Q32), 32u);
+        const int32_t sinc_q30 = MEC_UNIT_ONE - (int32_t)mec_rshr_s64(mec_mul_s32_s64(a_q30, b_q30), 30u);
         /* sinc <= 1, so the scaled displacements still fit int32_t */
-        dxb32 = (int32_t)mec_rshr_s64((int64_t)dxb32 * sinc_q30, 30u);
-        dyb32 = (int32_t)mec_rshr_s64((int64_t)dyb32 * sinc_q30, 30u);
+        dxb32 = (int32_t)mec_rshr_s64(mec_mul_s32_s64(dxb32, sinc_q30), 30u);
+        dyb32 = (int32_t)mec_rshr_s64(mec_mul_s32_s64(dyb32, sinc_q30), 30u);
     }
     /* |dxb|, |dyb| < 2^31 and |s|, |c| <= 2^30: every product and sum fits in 63 bits */
-    dx = mec_rshr_s64((int64_t)dxb32 * c - (int64_t)dyb32 * s, 30u);
-    dy = mec_rshr_s64((int64_t)dxb32 * s + (int64_t)dyb32 * c, 30u);
+    dx = mec_rshr_s64(mec_mul_s32_s64(dxb32, c) - mec_mul_s32_s64(dyb32, s), 30u);
+    dy = mec_rshr_s64(mec_mul_s32_s64(dxb32, s) + mec_mul_s32_s64(dyb32, c), 30u);
 
     odom->pose.x_q32_m = mec_add_sat_s64(odom->pose.x_q32_m, dx);
     odom->pose.y_q32_m = mec_add_sat_s64(odom->pose.y_q32_m, dy);
@@ -303,15 +312,16 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
     odom->step_q32_m[1] = dy;
 
     /* v = d_body / period: Q32 m times Q16 1/s gives Q48, to Q24 m/s (before the arc factor) */
-    odom->vel_q24[0] = mec_sat_s32(mec_rshr_s64((int64_t)vx_q32 * odom->inv_period_q16, 24u));
-    odom->vel_q24[1] = mec_sat_s32(mec_rshr_s64((int64_t)vy_q32 * odom->inv_period_q16, 24u));
+    odom->vel_q24[0] = mec_sat_s32(mec_rshr_s64(mec_mul_s32_s64(vx_q32, odom->inv_period_q16), 24u));
+    odom->vel_q24[1] = mec_sat_s32(mec_rshr_s64(mec_mul_s32_s64(vy_q32, odom->inv_period_q16), 24u));
     /* omega = dturn 2 pi / period: with dturn = h 2^32 + l (Q64 turns, |h| <= 2^29) and W in
      * Q15 rad/s per turn, omega_q24 = (h W + (l W) / 2^32) / 2^23, rounded once */
     {
         const int32_t h = (int32_t)mec_asr_s64(dturn, 32u);
         const uint32_t l = (uint32_t)((uint64_t)dturn & 0xFFFFFFFFu);
-        const int64_t w = odom->two_pi_inv_period_q15;
-        const int64_t acc = (int64_t)h * w + (int64_t)(((uint64_t)l * (uint64_t)w) >> 32);
+        const int32_t w = odom->two_pi_inv_period_q15;
+        const int64_t acc =
+            mec_mul_s32_s64(h, w) + (int64_t)(mec_mul_u32_u64(l, (uint32_t)w) >> 32);
         odom->vel_q24[2] = mec_sat_s32(mec_rshr_s64(acc, 23u));
     }
     /* slip: Q48 to Q16 */

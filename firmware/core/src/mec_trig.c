@@ -66,9 +66,9 @@ static const int32_t mec_sin_table_q30[257] = {
 };
 
 /* 2 pi in Q28: converts the 22-bit sub-step offset (2^-32 turn units) into radians in Q32. */
-#define MEC_TWO_PI_Q28 ((int64_t)1686629713)
+#define MEC_TWO_PI_Q28 ((int32_t)1686629713)
 /* 2 pi / 3 in Q28: delta / 3 without a division (no divide instruction on Cortex-M0+). */
-#define MEC_TWO_PI_3_Q28 ((int64_t)562209904)
+#define MEC_TWO_PI_3_Q28 ((int32_t)562209904)
 
 void mec_sincos(mec_bangle_t angle, int32_t *sin_q30, int32_t *cos_q30)
 {
@@ -77,21 +77,21 @@ void mec_sincos(mec_bangle_t angle, int32_t *sin_q30, int32_t *cos_q30)
     const uint32_t idx = (r + (1u << 21)) >> 22; /* nearest table point, 0..256 */
     /* r < 2^30 and idx << 22 <= 2^30, so both fit in int32_t and the offset is in [-2^21, 2^21) */
     const int32_t d = (int32_t)r - (int32_t)(idx << 22);
-    const int32_t delta_q32 = (int32_t)mec_rshr_s64((int64_t)d * MEC_TWO_PI_Q28, 28u);
-    const int32_t delta3_q32 = (int32_t)mec_rshr_s64((int64_t)d * MEC_TWO_PI_3_Q28, 28u);
+    const int32_t delta_q32 = (int32_t)mec_rshr_s64(mec_mul_s32_s64(d, MEC_TWO_PI_Q28), 28u);
+    const int32_t delta3_q32 = (int32_t)mec_rshr_s64(mec_mul_s32_s64(d, MEC_TWO_PI_3_Q28), 28u);
     const int32_t s0 = mec_sin_table_q30[idx];
     const int32_t c0 = mec_sin_table_q30[256u - idx];
     int32_t t;
     int32_t s;
     int32_t c;
 
-    t = s0 + (int32_t)mec_rshr_s64((int64_t)delta3_q32 * c0, 32u);
-    t = c0 - (int32_t)mec_rshr_s64((int64_t)delta_q32 * t, 33u);
-    s = s0 + (int32_t)mec_rshr_s64((int64_t)delta_q32 * t, 32u);
+    t = s0 + (int32_t)mec_rshr_s64(mec_mul_s32_s64(delta3_q32, c0), 32u);
+    t = c0 - (int32_t)mec_rshr_s64(mec_mul_s32_s64(delta_q32, t), 33u);
+    s = s0 + (int32_t)mec_rshr_s64(mec_mul_s32_s64(delta_q32, t), 32u);
 
-    t = c0 - (int32_t)mec_rshr_s64((int64_t)delta3_q32 * s0, 32u);
-    t = s0 + (int32_t)mec_rshr_s64((int64_t)delta_q32 * t, 33u);
-    c = c0 - (int32_t)mec_rshr_s64((int64_t)delta_q32 * t, 32u);
+    t = c0 - (int32_t)mec_rshr_s64(mec_mul_s32_s64(delta3_q32, s0), 32u);
+    t = s0 + (int32_t)mec_rshr_s64(mec_mul_s32_s64(delta_q32, t), 33u);
+    c = c0 - (int32_t)mec_rshr_s64(mec_mul_s32_s64(delta_q32, t), 32u);
 
     /* angle = quadrant * 90 deg + x: rotate (sin x, cos x) by whole quarter turns, exactly. */
     switch (quadrant) {

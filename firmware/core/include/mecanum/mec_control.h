@@ -126,10 +126,11 @@ void mec_control_stop(mec_ctl_t *ctl);
  *                         voltages are zero for this tick, the integrators hold, the flag
  *                         MEC_CTL_FLAG_ODOM_FAULT is set and odom_faults increments; the tick
  *                         is otherwise complete (time advances), so the loop can continue.
- * Cost: constant except at a segment switch (one segment computation, tens of thousands of
- * instructions on Cortex-M0+); about 180 32x32->64 multiplies with odometry, two sin/cos and,
- * only when saturated, one 64/32 division. May be called from the timer interrupt, provided
- * nothing else uses *ctl meanwhile.
+ * Cost: constant except at a segment switch (one segment computation); about 150 32x32->64
+ * multiplies with odometry, two sin/cos and, only when saturated, one 64/32 division.
+ * Measured (firmware/core/MOTION.md): about 2,000 instructions on Cortex-M3/M4 and 12,300 on
+ * Cortex-M0+, 80,000 (M3/M4) and 270,000 (M0+) at a segment switch. May be called from the
+ * timer interrupt, provided nothing else uses *ctl meanwhile.
  */
 mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl_output_t *out);
 

@@ -151,8 +151,14 @@ int64_t mec_shl_sat_s64(int64_t x, uint32_t n);
 
 /* ---- multiplication ----------------------------------------------------------------------- */
 
-/* a * b exactly, as int64_t (cannot overflow). One SMULL on Cortex-M3/M4. */
+/*
+ * Exact widening products (cannot overflow): a * b as int64_t / uint64_t. One SMULL/UMULL on
+ * Cortex-M3/M4; on Cortex-M0+ four 16x16 multiplies (about 20 instructions instead of a libgcc
+ * call). Use these rather than a cast-and-multiply wherever the core multiplies per tick.
+ */
 int64_t mec_mul_s32_s64(int32_t a, int32_t b);
+uint64_t mec_mul_u32_u64(uint32_t a, uint32_t b);
+int64_t mec_mul_s32_u32_s64(int32_t a, uint32_t b);
 /*
  * Rounded, saturated Q multiply: sat_s32(rshr(a * b, n)). With a in Qa and b in Qb the result
  * is in Q(a+b-n). Example: velocity Q24 times a coefficient in Q24 with n = 32 gives Q16.

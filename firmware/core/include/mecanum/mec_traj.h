@@ -141,8 +141,8 @@ typedef struct mec_traj {
  * (coef may be NULL to check only). Returns MEC_OK, MEC_ERR_NULL (from or seg NULL),
  * MEC_ERR_TRAJ_DURATION (duration outside its limits), MEC_ERR_TRAJ_VALUE (a value of *from
  * or seg->end outside its limit, or a coefficient outside its Q-format: the segment moves too
- * far for its duration). Cost: about 50 128-bit multiply-divides; not for an interrupt.
- * Reentrant.
+ * far for its duration). Cost: about 50 128-bit divisions, about 80,000 instructions on
+ * Cortex-M3/M4; not for an interrupt. Reentrant.
  */
 mec_status_t mec_traj_segment_check(const mec_traj_point_t *from, const mec_traj_segment_t *seg,
                                     mec_traj_coef_t *coef);
@@ -161,7 +161,7 @@ mec_status_t mec_traj_load(mec_traj_t *traj, const mec_traj_point_t *start,
  * Advances time by dt_us, switching segments as they end (one coefficient computation per
  * switch; time left over carries into the next segment). Returns 1 when the trajectory has
  * finished (time at or past the end of the last segment), else 0. Cannot fail.
- * Cost: a few instructions; a switch costs one segment computation.
+ * Cost: a few instructions; a switch costs one mec_traj_segment_check.
  */
 uint32_t mec_traj_advance(mec_traj_t *traj, uint32_t dt_us);
 

@@ -16,7 +16,8 @@ profile and a trajectory of several segments), ``bench_plant`` (advances the sim
 encoders, not counted) and ``bench_tick`` (one control tick). The figure is the exact count
 of instructions executed inside the tick function itself (``FIXED_TICK`` / ``FLOAT_TICK``),
 median and maximum over every tick of the run, which passes through segment switches and
-supply saturation. Per-stage counts (inclusive of callees) are printed as a breakdown.
+supply saturation. Per-stage counts (inclusive of callees) and a per-function profile are
+printed as a breakdown and written beside the figures (``<out stem>-breakdown.txt``).
 
 Sizes: ``arm-none-eabi-size -t`` of each ``libmeccore.a`` (flash = text, that is
 .text + .rodata; RAM = .data + .bss) and ``sizeof`` of the controller struct, read from the
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import shutil
 import statistics
@@ -43,7 +45,7 @@ __all__ = ["BenchError", "TickStats", "measure_ticks", "library_size", "run", "m
 
 ROOT = Path(__file__).resolve().parents[4]
 
-#: The issue's targets for the fixed-point tick, instructions.
+#: Targets set for the fixed-point tick, instructions per tick (at most).
 TICK_TARGETS = {"cortex-m4": 650, "cortex-m3": 1000, "cortex-m0plus": 3000}
 CPUS = ("cortex-m0plus", "cortex-m3", "cortex-m4")
 
@@ -138,8 +140,9 @@ def library_size(size_tool: str, lib: Path) -> tuple[int, int, int]:
 
 
 def _rel(path: Path) -> str:
+    """The path relative to the repository when inside it (symlinks kept: .venv/bin/python)."""
     try:
-        return str(path.resolve().relative_to(ROOT))
+        return str(Path(os.path.abspath(path)).relative_to(ROOT))
     except ValueError:
         return str(path)
 

@@ -9,8 +9,10 @@ member and padded to a multiple of it) so that values can be moved between a hos
 object and emulated ARM memory field by field, and compared as whole structs.
 
 Values are nested Python objects: a struct is a dict by field name, an array a list, an
-integer an int, a float a float and a pointer the integer address it holds on the side it
-was read from (the caller maps host pointers to ARM addresses, see ``pointer`` arguments).
+integer an int (``_Bool`` a bool), a float a float, a plain ``char`` a 1-byte ``bytes`` (it
+is unsigned on ARM, signed on x86: the bytes are what both sides share) and a pointer the
+integer address it holds on the side it was read from (the caller maps host pointers to ARM
+addresses, see ``pointer`` arguments).
 """
 
 from __future__ import annotations
@@ -27,7 +29,8 @@ class LayoutError(ValueError):
 
 # cffi primitive name -> (size, struct format char) on 32-bit ARM (AAPCS).
 _PRIMITIVES: dict[str, tuple[int, str]] = {
-    "char": (1, "b"), "signed char": (1, "b"), "unsigned char": (1, "B"), "_Bool": (1, "B"),
+    # plain char is unsigned on ARM; cffi gives it as a 1-byte bytes object on both sides
+    "char": (1, "c"), "signed char": (1, "b"), "unsigned char": (1, "B"), "_Bool": (1, "?"),
     "int8_t": (1, "b"), "uint8_t": (1, "B"),
     "short": (2, "h"), "unsigned short": (2, "H"), "int16_t": (2, "h"), "uint16_t": (2, "H"),
     "int": (4, "i"), "unsigned int": (4, "I"), "long": (4, "i"), "unsigned long": (4, "I"),
@@ -75,7 +78,7 @@ class ArmLayout:
         elif kind == "enum":
             size = _enum_format(ctype)[0]
             result = (size, size)
-        elif kind == "pointer":
+        elif kind in ("pointer", "function"):  # cffi types a function pointer as "function"
             result = (4, 4)
         elif kind == "array":
             if ctype.length is None:
@@ -136,12 +139,17 @@ class ArmLayout:
         kind = ctype.kind
         if kind == "primitive":
             size, ch = _PRIMITIVES[ctype.cname]
-            v = float(value) if ch in "fd" else int(value)
+            if ch == "c":
+                v: Any = value if isinstance(value, bytes) else bytes([int(value) & 0xFF])
+            elif ch == "?":
+                v = bool(value)
+            else:
+                v = float(value) if ch in "fd" else int(value)
             struct.pack_into("<" + ch, buf, at, v)
         elif kind == "enum":
             _, ch = _enum_format(ctype)
             struct.pack_into("<" + ch, buf, at, int(value))
-        elif kind == "pointer":
+        elif kind in ("pointer", "function"):
             if pointer is not None and not isinstance(value, int):
                 addr = pointer(value)
             elif isinstance(value, int):
@@ -178,7 +186,7 @@ class ArmLayout:
             return struct.unpack_from("<" + ch, data, at)[0]
         if kind == "enum":
             return struct.unpack_from("<" + _enum_format(ctype)[1], data, at)[0]
-        if kind == "pointer":
+        if kind in ("pointer", "function"):
             return struct.unpack_from("<I", data, at)[0]
         if kind == "array":
             isize = self.sizeof(ctype.item)
@@ -195,8 +203,8 @@ def host_value(ffi: Any, t: Any, cdata: Any, pointer: Callable[[Any], int] | Non
     ctype = ffi.typeof(t) if isinstance(t, str) else t
     kind = ctype.kind
     if kind in ("primitive", "enum"):
-        return cdata if isinstance(cdata, (int, float)) else int(cdata)
-    if kind == "pointer":
+        return cdata if isinstance(cdata, (int, float, bytes)) else int(cdata)
+    if kind in ("pointer", "function"):
         if pointer is not None:
             return pointer(cdata)
         return int(ffi.cast("uintptr_t", cdata))

@@ -41,7 +41,8 @@ class UploadOutcome:
 
 class HostUpload:
     def __init__(self, traj_id: int, recs: Sequence[Mapping[str, Any]], *, window: int = 64,
-                 target_system: int = 1, target_component: int = 1, max_retries: int = 20) -> None:
+                 target_system: int = 1, target_component: int = 1, max_retries: int = 20,
+                 crc_restarts: int = 2) -> None:
         if isinstance(traj_id, bool) or not isinstance(traj_id, int) or not 1 <= traj_id <= 0xFFFF:
             raise EncodeError(f"traj_id must be an int in [1, 65535], got {traj_id!r}")
         if not 2 <= len(recs) <= 0xFFFF:
@@ -56,17 +57,22 @@ class HostUpload:
         self.window = window
         self._target = {"target_system": target_system, "target_component": target_component}
         self._n = len(self.records)
+        self._crc_restarts = crc_restarts
+        self._max_retries = max_retries
+        self.records_sent = 0
+        self.ends_sent = 0
+        self.restarts = 0
+        self.outcome: UploadOutcome | None = None
+        self._reset()
+
+    def _reset(self) -> None:
         self._acked = [False] * self._n
         self._sent_at = [-1] * self._n      # transmission counter at the last send of each record
         self._last_ack: tuple[int, int] | None = None
         self._base = 0
         self._next_new = 0
         self._started = False
-        self._max_retries = max_retries
-        self._retries_left = max_retries
-        self.records_sent = 0
-        self.ends_sent = 0
-        self.outcome: UploadOutcome | None = None
+        self._retries_left = self._max_retries
 
     # ---- messages ---------------------------------------------------------------------------
     def _begin(self) -> Msg:
@@ -110,7 +116,14 @@ class HostUpload:
         if name == "MEC_TRAJ_ACK":
             return self._on_ack(int(fields["base_seq"]), int(fields["received_mask"]))
         if name == "MEC_TRAJ_RESULT":
-            self._finish(int(fields["result"]) == 1, int(fields["error"]), int(fields["detail"]))
+            accepted, error = int(fields["result"]) == 1, int(fields["error"])
+            if not accepted and error == 702 and self.restarts < self._crc_restarts:
+                # The robot's copy differs from ours (a record or the BEGIN damaged on the way in
+                # a way the link did not detect): everything is discarded there, so start over.
+                self.restarts += 1
+                self._reset()
+                return self.start()
+            self._finish(accepted, error, int(fields["detail"]))
         return []
 
     def _on_ack(self, base: int, mask: int) -> list[Msg]:
