@@ -60,6 +60,8 @@ setup: $(STAMPS)/apt $(STAMPS)/venv
 -include firmware/bench/bench.mk
 -include tests/tests.mk
 -include firmware/transport/transport.mk
+-include firmware/boards/sitl/sitl.mk
+-include firmware/boards/stm32f4/board.mk
 
 # ---- test --------------------------------------------------------------------
 # pytest's exit code 5 (no tests collected) is a failure here: a test command

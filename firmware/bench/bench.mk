@@ -4,7 +4,8 @@
 #   bench-firmware  counts the fixed-point tick and the float tick on Cortex-M0+, M3 and M4
 #                   under unicorn and writes $(BUILD)/bench/firmware.json
 #   bench-images    only builds the benchmark images
-#   bench-test-images  the images tests/cross/test_arm_*.py need (a prerequisite of py-test)
+#   bench-test-images  the images tests/cross/test_arm_*.py need (all of them; a prerequisite
+#                   of py-test)
 #
 # Images, per CPU, in $(BUILD)/bench/elf/<cpu>/ (linked by firmware/bench/bench.ld, no
 # start-up code: the emulator calls functions by name):
@@ -41,7 +42,7 @@ BENCH_IMAGES := $(foreach c,$(BENCH_CPUS),$(BENCH_ELF)/$(c)/fixed.elf $(BENCH_EL
 .PHONY: bench-firmware bench-images bench-test-images
 bench-images: $(BENCH_IMAGES)
 # What tests/cross/test_arm_*.py need.
-bench-test-images: $(BENCH_ELF)/cortex-m4/bitexact.elf $(BENCH_ELF)/cortex-m4/fixed.elf $(foreach c,$(BENCH_CPUS),$(BENCH_ELF)/$(c)/float.elf)
+bench-test-images: $(BENCH_IMAGES)
 
 # The robot parameters and the trajectory come from the profile, through the host package
 # (parameter defaults from the core's table, hence the host library).

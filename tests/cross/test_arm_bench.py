@@ -115,3 +115,24 @@ def test_report_refuses_an_empty_or_missing_directory(tmp_path: Path) -> None:
         report.load_figures(tmp_path)
     with pytest.raises(report.ReportError, match="not a directory"):
         report.load_figures(tmp_path / "nope")
+
+
+def test_firmware_figures_file_is_complete(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    elf_dir = ROOT / "build" / "bench" / "elf"
+    if not all((elf_dir / c / f).is_file() for c in firmware.CPUS for f in ("fixed.elf", "float.elf")):
+        pytest.fail(f"benchmark images missing in {elf_dir}: run `make bench-test-images`")
+    out = tmp_path / "firmware.json"
+    assert firmware.run(["--elf-dir", str(elf_dir), "--lib-dir", str(ROOT / "build" / "arm"),
+                         "--out", str(out), "--ticks", "3"]) == 0
+    figures = report.load_figures(tmp_path)
+    names = {f.name for f in figures}
+    for cpu, limit in firmware.TICK_TARGETS.items():
+        for what in ("fixed-point tick, median", "fixed-point tick, max", "float tick, median",
+                     "core flash (.text+.rodata)", "core RAM (.data+.bss)", "controller struct"):
+            assert f"{cpu} {what}" in names
+        median = next(f for f in figures if f.name == f"{cpu} fixed-point tick, median")
+        assert median.limit == limit and median.passed == (median.value <= limit)
+    assert all("--ticks 3" in f.command or f.command.startswith("arm-none-eabi-size -t")
+               for f in figures)
+    assert (tmp_path / "firmware-breakdown.txt").is_file()
+    assert "mec_control_tick" in capsys.readouterr().out

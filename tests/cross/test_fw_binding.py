@@ -134,3 +134,30 @@ def test_vector_cli_writes_the_files(tmp_path: Path, monkeypatch):
     assert vectors.main(["--out", str(tmp_path / "v")]) == 0
     assert sorted(p.name for p in (tmp_path / "v").iterdir()) == [
         "alloc.vec", "kinematics.vec", "odometry.vec", "traj.vec"]
+
+
+def test_every_declared_function_is_in_the_library():
+    """Each function of the public headers is exported by the host build (a declaration
+    without a definition would be a promise the core does not keep)."""
+    import pycparser
+    from pycparser import c_ast
+
+    text = _cdef.header_cdef()
+    # pycparser needs the fixed-width types that cffi knows natively.
+    prelude = "".join(f"typedef int {t};\n" for t in (
+        "int8_t", "int16_t", "int32_t", "int64_t", "uint8_t", "uint16_t", "uint32_t", "uint64_t",
+        "size_t", "bool"))
+    ast = pycparser.CParser().parse(prelude + text)
+    names = [n.name for n in ast.ext
+             if isinstance(n, c_ast.Decl) and isinstance(n.type, c_ast.FuncDecl)]
+    assert len(names) > 50
+    missing = [n for n in names if not _has_symbol(n)]
+    assert not missing, f"declared in the headers but not in {fwcore.library_path()}: {missing}"
+
+
+def _has_symbol(name: str) -> bool:
+    try:
+        getattr(LIB, name)
+    except AttributeError:
+        return False
+    return True

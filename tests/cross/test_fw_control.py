@@ -342,3 +342,29 @@ def test_saturation_with_a_limit_at_or_below_zero_gives_zero_and_both_flags():
         flags = LIB.mec_alloc_saturate(geom, u, limit)
         assert list(u) == [0, 0, 0, 0]
         assert flags == LIB.MEC_ALLOC_SAT_NULL | LIB.MEC_ALLOC_SAT_SCALED
+
+
+def test_slip_flag_follows_the_residual_and_its_threshold():
+    """A wheel that turns on its own (slip) sets the flag once |n . phi_dot| passes the
+    threshold; a rigid motion of the same size does not."""
+    thr_mrad_s = 2000
+    params = profile_params("kit-100mm", slip_threshold_mrad_s=thr_mrad_s, encoder_bits=32)
+    robot = fwp.params_to_robot(CORE, params)
+    ctl = controller(params)
+    inp = FFI.new("mec_ctl_input_t *")
+    out = FFI.new("mec_ctl_output_t *")
+    cpr, dt = params["encoder_cpr"], params["control_period_us"] * 1e-6
+    n = np.array(list(ctl.geom.null_q30), float) / 2**30
+    counts = np.zeros(4, np.int64)
+    per_count = 2 * math.pi / cpr / dt          # rad/s per count per tick
+    rigid = np.rint(robot.K @ np.array([1.5, -0.7, 4.0]) / per_count).astype(np.int64)
+    for k, (delta, expect) in enumerate([(rigid, False), (np.array([40, 0, 0, 0]), True),
+                                         (np.array([3, 0, 0, 0]), False)]):
+        counts += delta
+        for i in range(4):
+            inp.enc_counts[i] = int(counts[i]) % 2**32
+        assert LIB.mec_control_tick(ctl, inp, out) == LIB.MEC_OK
+        residual = float(delta @ n) * per_count
+        assert abs(out.slip_q16_rad_s / 2**16 - residual) <= TOL_RATE_RAD_S
+        assert bool(out.flags & LIB.MEC_CTL_FLAG_SLIP) == expect, (k, residual)
+        assert (abs(residual) > thr_mrad_s * 1e-3) == expect

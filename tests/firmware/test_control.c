@@ -343,6 +343,13 @@ static void test_atomic_set_and_start(void **state)
     assert_int_equal(idx, 1u);
     assert_memory_equal(&ctl, &before, sizeof ctl);
     assert_int_equal(mec_control_start(NULL, &start, segs, 3, &idx), MEC_ERR_NULL);
+    {
+        mec_traj_coef_t cache[3];
+        assert_int_equal(mec_control_start_cached(&ctl, &start, segs, 3, NULL, &idx), MEC_ERR_NULL);
+        assert_int_equal(mec_control_start_cached(NULL, &start, segs, 3, cache, &idx), MEC_ERR_NULL);
+        assert_int_equal(mec_control_start_cached(&ctl, &start, segs, 3, cache, &idx), MEC_ERR_TRAJ_DURATION);
+        assert_memory_equal(&ctl, &before, sizeof ctl);
+    }
     /* a good change is taken, and recomputes the geometry */
     p.wheel_radius_um = 40000;
     assert_int_equal(mec_control_set_params(&ctl, &p), MEC_OK);
@@ -353,6 +360,7 @@ static void test_atomic_set_and_start(void **state)
 static void test_deterministic_and_stop(void **state)
 {
     mec_robot_params_t p;
+    mec_traj_coef_t cache[3];
     mec_ctl_t a, b;
     plant_t pl;
     mec_traj_point_t start;
@@ -364,7 +372,9 @@ static void test_deterministic_and_stop(void **state)
     (void)make_traj(&start, segs, 1.5, 3.0);
     assert_int_equal(mec_control_start(&a, &start, segs, 3, NULL), MEC_OK);
     b = a;
-    for (t = 0; t < 500; ++t) {
+    /* b runs from a coefficient cache: the outputs must not differ */
+    assert_int_equal(mec_control_start_cached(&b, &start, segs, 3, cache, NULL), MEC_OK);
+    for (t = 0; t < 3200; ++t) {
         mec_ctl_input_t in;
         mec_ctl_output_t oa, ob;
         double u[4];
@@ -374,14 +384,18 @@ static void test_deterministic_and_stop(void **state)
         plant_counts(&pl, in.enc_counts, 32);
         assert_int_equal(mec_control_tick(&a, &in, &oa), MEC_OK);
         assert_int_equal(mec_control_tick(&b, &in, &ob), MEC_OK);
-        memset(&ob.ref, 0, 0);
         assert_memory_equal(oa.volt_q16, ob.volt_q16, sizeof oa.volt_q16);
         assert_memory_equal(oa.rate_ref_q16, ob.rate_ref_q16, sizeof oa.rate_ref_q16);
+        assert_memory_equal(oa.torque_ff_q20, ob.torque_ff_q20, sizeof oa.torque_ff_q20);
+        assert_true(oa.ref.x_q32_m == ob.ref.x_q32_m);
+        assert_true(oa.ref.psi == ob.ref.psi);
         assert_int_equal(oa.flags, ob.flags);
         for (i = 0; i < 4; ++i) u[i] = oa.volt_q16[i] / 65536.0;
         plant_step(&pl, u, 1e-3);
     }
-    assert_memory_equal(&a, &b, sizeof a);
+    /* the controllers differ only in where the coefficients live */
+    assert_memory_equal(a.integ_q24, b.integ_q24, sizeof a.integ_q24);
+    assert_memory_equal(&a.odom, &b.odom, sizeof a.odom);
     mec_control_stop(&a);
     {
         mec_ctl_input_t in;

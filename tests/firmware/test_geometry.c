@@ -9,6 +9,8 @@
 #include <cmocka.h>
 
 #include "test_geometry_model.h"
+/* the set-time 128-bit arithmetic, checked against the compiler's __int128 */
+#include "../../firmware/core/src/mec_geom_wide.h"
 
 static void check_close(double got, double want, double tol, const char *what, int i, int j)
 {
@@ -227,12 +229,85 @@ static void test_deterministic(void **state)
     assert_memory_equal(&a, &b, sizeof a);
 }
 
+__extension__ typedef __int128 i128_t;
+__extension__ typedef unsigned __int128 u128_t;
+
+static i128_t to_native(mec_geom_i128_t a)
+{
+    return (i128_t)(((u128_t)a.hi << 64) | a.lo);
+}
+
+static mec_geom_i128_t from_native(i128_t a)
+{
+    mec_geom_i128_t r;
+    r.hi = (uint64_t)((u128_t)a >> 64);
+    r.lo = (uint64_t)a;
+    return r;
+}
+
+static uint64_t wrng = 0x0123456789ABCDEFu;
+static uint64_t wnext(void)
+{
+    wrng ^= wrng << 13;
+    wrng ^= wrng >> 7;
+    wrng ^= wrng << 17;
+    return wrng;
+}
+
+/* random magnitude of any bit length up to bits, random sign */
+static i128_t wrand(unsigned bits)
+{
+    const unsigned len = (unsigned)(wnext() % (bits + 1u));
+    u128_t u = ((u128_t)wnext() << 64) | wnext();
+    if (len < 128u) u &= (((u128_t)1 << len) - 1u);
+    return (wnext() & 1u) ? -(i128_t)u : (i128_t)u;
+}
+
+static void test_wide_arithmetic(void **state)
+{
+    int t;
+    (void)state;
+    for (t = 0; t < 200000; ++t) {
+        const i128_t n = wrand(126);
+        i128_t d = wrand((t & 1) ? 64u : 126u);
+        const int64_t a = (int64_t)wnext();
+        const int64_t b = (int64_t)wnext() >> (wnext() % 64u);
+        int64_t q = 0;
+        mec_status_t st;
+        i128_t want, rem;
+        assert_true(to_native(mec_geom_i128_mul_s64(a, b)) == (i128_t)a * b);
+        assert_true(to_native(mec_geom_i128_add(from_native(n), from_native(d))) == n + d);
+        if (d == 0) d = 3;
+        /* round half away from zero */
+        want = n / d;
+        rem = n % d;
+        if (2 * (rem < 0 ? -rem : rem) >= (d < 0 ? -d : d)) want += ((n < 0) != (d < 0)) ? -1 : 1;
+        st = mec_geom_i128_div_s64(from_native(n), from_native(d), &q);
+        if ((want > (i128_t)INT64_MAX) || (want < (i128_t)INT64_MIN)) {
+            assert_int_equal(st, MEC_ERR_OVERFLOW);
+        } else {
+            assert_int_equal(st, MEC_OK);
+            assert_true((i128_t)q == want);
+        }
+        if (n >= 0) {
+            const uint64_t r = mec_geom_i128_isqrt(from_native(n));
+            assert_true((i128_t)r * r <= n);
+            assert_true(((i128_t)r + 1) * ((i128_t)r + 1) > n);
+        }
+    }
+    {
+        int64_t q = 0;
+        assert_int_equal(mec_geom_i128_div_s64(from_native(5), from_native(0), &q), MEC_ERR_OVERFLOW);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_thesis_robot),  cmocka_unit_test(test_kit_robot),
         cmocka_unit_test(test_general_robot), cmocka_unit_test(test_random_robots),
         cmocka_unit_test(test_refusals),      cmocka_unit_test(test_deterministic),
+        cmocka_unit_test(test_wide_arithmetic),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -174,6 +174,13 @@ static void test_fast_primitives(void **state)
         const int64_t p = (int64_t)a * b;
         assert_true(mec_ctl_mul64_parts(a, b) == p);
         assert_true(mec_ctl_mul64(a, b) == p);
+        {
+            const int64_t x = (p >> (rng % 40u)) * ((rng & 1u) ? 1 : -1);
+            const uint32_t bits = 1u + (uint32_t)(rng % 30u);
+            const int64_t hi = ((int64_t)1 << bits) - 1;
+            assert_int_equal(mec_ctl_sat32(x), (x > INT32_MAX) ? INT32_MAX : (x < INT32_MIN) ? INT32_MIN : (int32_t)x);
+            assert_int_equal(mec_ctl_clamp_bits(a, bits), (a > hi) ? (int32_t)hi : (a < -hi - 1) ? (int32_t)(-hi - 1) : a);
+        }
         for (n = 1u; n < 64u; n += (n < 30u) ? 1u : 3u) {
             /* reference: floor((p + 2^(n-1)) / 2^n) by division, in 128 bits */
             __extension__ __int128 num = (__int128)p + ((__int128)1 << (n - 1u));

@@ -222,6 +222,18 @@ static void test_configure_refuses(void **state)
     robot_thesis(&p);
     p.odom_integration = 2;
     assert_int_equal(mec_odom_configure(&o, &p, &g), MEC_ERR_ODOM_MODE);
+    /* a gain beyond its format: K^+ of 16 (m or rad per rad) on a 4-count encoder is 4 turns
+     * per count; mec_geom_compute never produces it, so the geometry is forged here */
+    robot_thesis(&p);
+    p.encoder_cpr = 4;
+    {
+        mec_geom_t forged = g;
+        forged.kinv_q48[2][0] = (int64_t)1 << 52;
+        assert_int_equal(mec_odom_configure(&o, &p, &forged), MEC_ERR_GEOM_CONDITION);
+        forged = g;
+        forged.kinv_q48[0][1] = -((int64_t)1 << 52);
+        assert_int_equal(mec_odom_configure(&o, &p, &forged), MEC_ERR_GEOM_CONDITION);
+    }
     assert_memory_equal(&o, &before, sizeof o);
     assert_int_equal(mec_odom_reset(NULL, &o.pose, o.last_counts), MEC_ERR_NULL);
     assert_int_equal(mec_odom_update(&o, NULL), MEC_ERR_NULL);
@@ -459,6 +471,43 @@ static void test_velocity_and_slip(void **state)
     }
 }
 
+static void test_large_deltas(void **state)
+{
+    /* deltas of thousands of counts per step take the general product path on every build;
+     * small ones the 16-bit limb path where it exists: both against the double reference */
+    static const int32_t steps[3][4] = {{10000, 9000, 9500, 9200}, {12, -7, 30, 5}, {-9000, -8200, -8191, -8500}};
+    mec_robot_params_t p;
+    mec_geom_t g;
+    mec_odom_t o;
+    ref_robot_t r;
+    ref_pose_t rp = {3.0, -4.0, 1.0};
+    const mec_pose_t start = make_pose(3.0, -4.0, 1.0);
+    uint32_t c[4] = {0u, 0u, 0u, 0u};
+    int t;
+    int i;
+    (void)state;
+    robot_thesis(&p);
+    p.encoder_bits = 32;
+    setup_robot(&p, &g, &o);
+    ref_build(&p, &r);
+    rp.x = (double)start.x_q32_m / TWO32;
+    rp.y = (double)start.y_q32_m / TWO32;
+    rp.psi = (double)(start.heading >> 32) / 4294967296.0 * 2.0 * PI;
+    assert_int_equal(mec_odom_reset(&o, &start, c), MEC_OK);
+    for (t = 0; t < 3; t++) {
+        double s = 0.0;
+        for (i = 0; i < 4; i++) {
+            c[i] += (uint32_t)steps[t][i];
+            s += r.n[i] * steps[t][i] * r.rad_per_count / r.period_s;
+        }
+        assert_int_equal(mec_odom_update(&o, c), MEC_OK);
+        ref_step(&r, 1, steps[t], &rp);
+        assert_true(hypot(pose_x_m(&o) - rp.x, pose_y_m(&o) - rp.y) < 1e-8);
+        assert_true(fabs(heading_err(&o, rp.psi)) < 1e-9);
+        assert_true(fabs(o.slip_q16_rad_s / 65536.0 - s) < 1e-4);
+    }
+}
+
 static void test_exact_arc(void **state)
 {
     /* a pure rotation in place followed by a constant twist: exact integration follows the
@@ -504,6 +553,7 @@ int main(void)
         cmocka_unit_test(test_counter_wrap_is_seamless),
         cmocka_unit_test(test_refused_steps),
         cmocka_unit_test(test_velocity_and_slip),
+        cmocka_unit_test(test_large_deltas),
         cmocka_unit_test(test_exact_arc),
         cmocka_unit_test(test_one_hour_random_drive),
     };

@@ -6,6 +6,7 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <string.h>
 #include <cmocka.h>
 
@@ -221,6 +222,52 @@ static void test_set_control(void **state)
     assert_int_equal(mec_param_set_control(NULL, idx, 0), MEC_ERR_NULL);
 }
 
+/* docs/firmware-core.md carries a copy of the table for readers: it must equal the C table. */
+static void test_docs_table_matches(void **state)
+{
+    char path[1024];
+    char line[512];
+    char expect[512];
+    const char *marker = "tests/firmware/test_params.c";
+    const char *here = __FILE__;
+    const size_t len = strlen(here);
+    const size_t mlen = strlen(marker);
+    uint32_t rows = 0;
+    FILE *f;
+    (void)state;
+    assert_true(len >= mlen && strcmp(here + len - mlen, marker) == 0);
+    assert_true(len - mlen + sizeof "docs/firmware-core.md" < sizeof path);
+    memcpy(path, here, len - mlen);
+    strcpy(path + (len - mlen), "docs/firmware-core.md");
+    f = fopen(path, "r");
+    if (f == NULL) {
+        print_error("%s: cannot open\n", path);
+        fail();
+    }
+    while (fgets(line, sizeof line, f) != NULL) {
+        const mec_param_desc_t *d;
+        if (!(line[0] == '|' && line[1] == ' ' && line[2] >= '0' && line[2] <= '9')) {
+            continue;
+        }
+        line[strcspn(line, "\n")] = '\0';
+        if (rows >= (uint32_t)MEC_PARAM_COUNT) {
+            rows++;
+            break;
+        }
+        d = &mec_param_table[rows];
+        (void)snprintf(expect, sizeof expect, "| %u | %s | %s | %d | %d | %d | %s |", (unsigned)d->index,
+                       d->name, d->unit, (int)d->min, (int)d->max, (int)d->default_value, d->description);
+        if (strcmp(line, expect) != 0) {
+            print_error("docs row differs from the C table:\n  docs: %s\n  C:    %s\n", line, expect);
+            (void)fclose(f);
+            fail();
+        }
+        rows++;
+    }
+    (void)fclose(f);
+    assert_int_equal(rows, (uint32_t)MEC_PARAM_COUNT);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -231,6 +278,7 @@ int main(void)
         cmocka_unit_test(test_ranges_refused),
         cmocka_unit_test(test_set_recomputes_geometry_atomically),
         cmocka_unit_test(test_set_control),
+        cmocka_unit_test(test_docs_table_matches),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

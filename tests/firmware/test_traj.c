@@ -263,6 +263,61 @@ static void test_end_states_and_seek(void **state)
     assert_int_equal(mec_traj_finished(&b), 1u);
 }
 
+/* A coefficient cache changes nothing but the cost: the same references, bit for bit. */
+static void test_cached_is_identical(void **state)
+{
+    mec_traj_segment_t segs[4];
+    mec_traj_coef_t cache[4];
+    mec_traj_point_t start;
+    mec_traj_t a;
+    mec_traj_t b;
+    uint32_t bad = 99u;
+    int s, t;
+    (void)state;
+    memset(&start, 0, sizeof start);
+    memset(segs, 0, sizeof segs);
+    start.x_um = 900000000;
+    start.psi_urad = -2000000;
+    for (s = 0; s < 4; ++s) {
+        segs[s].duration_us = 300000u + 70000u * (uint32_t)s;
+        segs[s].end.x_um = start.x_um + 200000 * (s + 1);
+        segs[s].end.y_um = -150000 * (s + 1);
+        segs[s].end.psi_urad = start.psi_urad + 400000 * (s + 1);
+        segs[s].end.vx_um_s = (s == 3) ? 0 : 600000;
+        segs[s].end.vy_um_s = (s == 3) ? 0 : -400000;
+        segs[s].end.omega_urad_s = (s == 3) ? 0 : 1200000;
+        segs[s].end.ax_um_s2 = (s % 2) ? 300000 : -300000;
+    }
+    assert_int_equal(mec_traj_load(&a, &start, segs, 4, NULL), MEC_OK);
+    assert_int_equal(mec_traj_load_cached(&b, &start, segs, 4, cache, &bad), MEC_OK);
+    for (t = 0; t < 2000; ++t) {
+        mec_traj_ref_t ra;
+        mec_traj_ref_t rb;
+        memset(&ra, 0, sizeof ra);
+        memset(&rb, 0, sizeof rb);
+        mec_traj_eval(&a, &ra);
+        mec_traj_eval(&b, &rb);
+        assert_memory_equal(&ra, &rb, sizeof ra);
+        assert_int_equal(mec_traj_advance(&a, 1000u), mec_traj_advance(&b, 1000u));
+    }
+    assert_int_equal(mec_traj_finished(&b), 1u);
+    mec_traj_seek(&a, 777777u);
+    mec_traj_seek(&b, 777777u);
+    {
+        mec_traj_ref_t ra;
+        mec_traj_ref_t rb;
+        memset(&ra, 0, sizeof ra);
+        memset(&rb, 0, sizeof rb);
+        mec_traj_eval(&a, &ra);
+        mec_traj_eval(&b, &rb);
+        assert_memory_equal(&ra, &rb, sizeof ra);
+    }
+    assert_int_equal(mec_traj_load_cached(&b, &start, segs, 4, NULL, &bad), MEC_ERR_NULL);
+    segs[2].duration_us = 0u;
+    assert_int_equal(mec_traj_load_cached(&b, &start, segs, 4, cache, &bad), MEC_ERR_TRAJ_DURATION);
+    assert_int_equal(bad, 2u);
+}
+
 static void test_refusals(void **state)
 {
     mec_traj_segment_t segs[2];
@@ -319,6 +374,7 @@ int main(void)
         cmocka_unit_test(test_against_reference),
         cmocka_unit_test(test_end_states_and_seek),
         cmocka_unit_test(test_refusals),
+        cmocka_unit_test(test_cached_is_identical),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -80,6 +80,25 @@ mec_status_t mec_control_start(mec_ctl_t *ctl, const mec_traj_point_t *start, co
     return MEC_OK;
 }
 
+mec_status_t mec_control_start_cached(mec_ctl_t *ctl, const mec_traj_point_t *start, const mec_traj_segment_t *segs,
+                                      uint32_t count, mec_traj_coef_t *cache, uint32_t *bad_index)
+{
+    mec_status_t st;
+    int i;
+    if (ctl == NULL) {
+        return MEC_ERR_NULL;
+    }
+    st = mec_traj_load_cached(&ctl->traj, start, segs, count, cache, bad_index);
+    if (st != MEC_OK) {
+        return st;
+    }
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        ctl->integ_q24[i] = 0;
+    }
+    ctl->mode = MEC_CTL_RUN;
+    return MEC_OK;
+}
+
 void mec_control_stop(mec_ctl_t *ctl)
 {
     int i;
@@ -96,13 +115,6 @@ static void rot_minus(int32_t c, int32_t s, int32_t x, int32_t y, int32_t *bx, i
 {
     *bx = mec_ctl_rshr32_sat(mec_ctl_mul64(c, x) + mec_ctl_mul64(s, y), 30u);
     *by = mec_ctl_rshr32_sat(mec_ctl_mul64(c, y) - mec_ctl_mul64(s, x), 30u);
-}
-
-/* The signed count delta of one wheel since the odometry's last step, by counter width. */
-static int32_t count_delta(uint32_t now, uint32_t last, uint32_t bits)
-{
-    const uint32_t d = now - last;
-    return (bits == 16u) ? mec_s32_from_u16((uint16_t)(d & 0xFFFFu)) : mec_s32_from_u32(d);
 }
 
 mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl_output_t *out)
@@ -162,10 +174,18 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         flags |= MEC_CTL_FLAG_IDLE;
     }
 
-    /* 5: measured rates, from the deltas against the odometry's reference counts */
-    for (i = 0; i < MEC_WHEELS; ++i) {
-        const int32_t d = count_delta(in->enc_counts[i], ctl->odom.last_counts[i], ctl->odom.counter_bits);
-        out->rate_meas_q16[i] = mec_sat_s32(mec_ctl_mul64(d, g->rate_per_count_q16));
+    /* 5: measured rates, from the deltas against the odometry's reference counts; like the
+     * references they are limited to +-2^14 rad/s (Q16 +-2^30), so that differences fit */
+    if (ctl->odom.counter_bits == 16u) {
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            const int32_t d = mec_s32_from_u16((uint16_t)((in->enc_counts[i] - ctl->odom.last_counts[i]) & 0xFFFFu));
+            out->rate_meas_q16[i] = mec_ctl_clamp_bits(mec_ctl_sat32(mec_ctl_mul64(d, g->rate_per_count_q16)), 30u);
+        }
+    } else {
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            const int32_t d = mec_s32_from_u32(in->enc_counts[i] - ctl->odom.last_counts[i]);
+            out->rate_meas_q16[i] = mec_ctl_clamp_bits(mec_ctl_sat32(mec_ctl_mul64(d, g->rate_per_count_q16)), 30u);
+        }
     }
 
     /* 9 (first, so that a refused step can zero this tick's command): odometry */
@@ -185,12 +205,14 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         }
     } else {
         uint32_t sat;
-        /* 6: PI: Q24 * Q16 = Q40 for kp e, integrator Q24; summed in Q40 */
+        /* 6: PI. Every term is limited so that the 32-bit sums cannot overflow: the error to
+         * +-2^31 (both rates within +-2^30), kp e and the feedforward to +-2^29 (8192 V), the
+         * integrator to the supply limit (<= 100 V, below 2^31 in Q24) */
         for (i = 0; i < MEC_WHEELS; ++i) {
-            err[i] = mec_sub_sat_s32(out->rate_ref_q16[i], out->rate_meas_q16[i]);
-            unsat[i] = mec_ctl_rshr32_sat(mec_ctl_mul64(g->kp_q24, err[i]) + (int64_t)ctl->integ_q24[i] * 65536 +
-                                              (int64_t)out->volt_ff_q16[i] * 16777216,
-                                          24u);
+            const int32_t e = mec_ctl_clamp_bits(out->rate_ref_q16[i], 30u) - out->rate_meas_q16[i];
+            const int32_t p = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->kp_q24, e), 24u), 29u);
+            err[i] = e;
+            unsat[i] = p + mec_ctl_rshr32((int64_t)ctl->integ_q24[i], 8u) + mec_ctl_clamp_bits(out->volt_ff_q16[i], 29u);
             out->volt_q16[i] = unsat[i];
         }
         /* 7: saturation */
@@ -199,17 +221,18 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         if (sat != 0u) {
             ctl->sat_ticks += 1u;
         }
-        /* 8: conditional integration; |integrator| <= supply limit */
-        for (i = 0; i < MEC_WHEELS; ++i) {
-            const int winding = (sat != 0u) && (((err[i] > 0) && (unsat[i] > 0)) || ((err[i] < 0) && (unsat[i] < 0)));
-            if (winding) {
-                flags |= MEC_CTL_FLAG_INTEG_HELD;
-            } else {
-                /* supply <= 100 V, so the limit in Q24 fits */
-                const int64_t lim = (int64_t)g->supply_q16 * 256;
-                int64_t v = (int64_t)ctl->integ_q24[i] + mec_ctl_rshr32_sat(mec_ctl_mul64(g->ki_dt_q30, err[i]), 22u);
-                v = (v > lim) ? lim : (v < -lim) ? -lim : v;
-                ctl->integ_q24[i] = (int32_t)v;
+        /* 8: conditional integration; |integrator| <= supply limit, one step <= 16 V */
+        {
+            const int32_t lim = g->supply_q16 * 256; /* supply <= 100 V: fits */
+            for (i = 0; i < MEC_WHEELS; ++i) {
+                const int winding = (sat != 0u) && (((err[i] > 0) && (unsat[i] > 0)) || ((err[i] < 0) && (unsat[i] < 0)));
+                if (winding) {
+                    flags |= MEC_CTL_FLAG_INTEG_HELD;
+                } else {
+                    const int32_t inc = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->ki_dt_q30, err[i]), 22u), 28u);
+                    const int32_t v = ctl->integ_q24[i] + inc;
+                    ctl->integ_q24[i] = (v > lim) ? lim : (v < -lim) ? -lim : v;
+                }
             }
         }
     }

@@ -78,6 +78,25 @@ static inline int32_t mec_ctl_rshr32_sat(int64_t x, uint32_t n)
     return mec_ctl_rshr32(x, n);
 }
 
+/* x saturated to int32_t, from the two words (no 64-bit compare). */
+static inline int32_t mec_ctl_sat32(int64_t x)
+{
+    const uint64_t u = (uint64_t)x;
+    const uint32_t lo = (uint32_t)u;
+    const uint32_t hi = (uint32_t)(u >> 32);
+    if (hi != (0u - (lo >> 31))) {
+        return ((hi >> 31) != 0u) ? INT32_MIN : INT32_MAX;
+    }
+    return mec_s32_from_u32(lo);
+}
+
+/* x clamped to [-2^b, 2^b - 1], b in [1, 30] (one SSAT on Cortex-M3/M4). */
+static inline int32_t mec_ctl_clamp_bits(int32_t x, uint32_t b)
+{
+    const int32_t hi = (int32_t)((1u << b) - 1u);
+    return (x > hi) ? hi : (x < -hi - 1) ? (-hi - 1) : x;
+}
+
 /* a * b / 2^n rounded, result known to fit int32_t. */
 static inline int32_t mec_ctl_mulr(int32_t a, int32_t b, uint32_t n)
 {

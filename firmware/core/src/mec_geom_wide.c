@@ -146,6 +146,23 @@ static void udivmod(mec_geom_i128_t n, mec_geom_i128_t d, mec_geom_i128_t *q, me
         *r = mk(0u, n.lo % d.lo);
         return;
     }
+    if ((d.hi == 0u) && (d.lo < ((uint64_t)1u << 63)) && (n.hi < d.lo)) {
+        /* the common case: a divisor below 2^63 and a quotient below 2^64. The remainder stays
+         * below the divisor, so it lives in one word and each step is a word shift. */
+        uint64_t rem = n.hi;
+        uint64_t quo = 0u;
+        for (i = 64u; i-- > 0u;) {
+            rem = (rem << 1) | ((n.lo >> i) & 1u);
+            quo <<= 1;
+            if (rem >= d.lo) {
+                rem -= d.lo;
+                quo |= 1u;
+            }
+        }
+        *q = mk(0u, quo);
+        *r = mk(0u, rem);
+        return;
+    }
     for (i = (n.hi != 0u) ? 64u + bitlen64(n.hi) : bitlen64(n.lo); i-- > 0u;) {
         const uint64_t bit = (i >= 64u) ? (n.hi >> (i - 64u)) & 1u : (n.lo >> i) & 1u;
         rh = (rh << 1) | (rl >> 63);

@@ -5,9 +5,9 @@
  * decades between robots (R from 2 mm to 1 m, cpr from 4 to 2^24), and a gain error is a
  * systematic scale error that grows with the distance driven, so a 32-bit gain in one fixed
  * Q-format would overflow on one robot or lose bits on another. In Q64 every valid robot fits
- * with at least 32 significant bits. A product count x gain is then count x hi (one signed
- * 32x32->64) plus count x lo (unsigned lo), the lo products summed and rounded once: all shifts
- * are constants, so the step has no data-dependent shift and no branch on the gains.
+ * with at least 32 significant bits. A product count x gain is then count x hi plus count x lo
+ * (two signed 32x32->64, SMLAL on Cortex-M3/M4), the lo products summed and rounded once: all
+ * shifts are constants, so the step has no data-dependent shift and no branch on the gains.
  */
 #define MEC_FIX_INLINE 1
 #include "mecanum/mec_odometry.h"
@@ -99,9 +99,17 @@ static int mec_odom_make_row(const int64_t coef[MEC_WHEELS], uint32_t coef_frac,
             return 0;
         }
         v = (coef[i] < 0) ? -(int64_t)m : (int64_t)m;
-        /* hi = floor(v / 2^32), lo = v mod 2^32, so that v = hi 2^32 + lo exactly */
-        row->hi[i] = (int32_t)mec_asr_s64(v, 32u);
-        row->lo[i] = (uint32_t)((uint64_t)v & 0xFFFFFFFFu);
+        /* lo = v mod 2^32 taken in [-2^31, 2^31), hi = (v - lo) / 2^32: v = hi 2^32 + lo exactly,
+         * and both products of a step are signed (SMLAL); |hi| <= 2^31 - 1 since |v| < 2^63 - 2^31 */
+        {
+            const int32_t lo = mec_s32_from_u32((uint32_t)((uint64_t)v & 0xFFFFFFFFu));
+            const int64_t hi = mec_asr_s64(v - lo, 32u);
+            if ((hi > INT32_MAX) || (hi < INT32_MIN)) {
+                return 0;
+            }
+            row->hi[i] = (int32_t)hi;
+            row->lo[i] = lo;
+        }
     }
     return 1;
 }
@@ -193,23 +201,49 @@ mec_status_t mec_odom_reset(mec_odom_t *odom, const mec_pose_t *pose,
 
 /*
  * Sum over the wheels of d_i * gain_i, gain in Q(f): *hi_sum in Q(f - 32), *lo_sum in Q(f), so
- * the value is hi_sum 2^32 + lo_sum. |d| <= 2^24: |hi_sum| < 2^57, |lo_sum| < 2^58.
+ * the value is hi_sum 2^32 + lo_sum. |d| <= 2^24: |hi_sum|, |lo_sum| <= 2^57.
  */
 static inline void mec_odom_dot(const mec_odom_gain_row_t *row, const int32_t d[MEC_WHEELS],
-                         int64_t *hi_sum, int64_t *lo_sum)
+                                int small, int64_t *hi_sum, int64_t *lo_sum)
 {
+#if MEC_FIX_MUL_16X16
+    /* Without a long multiply, and with every |d| < 2^13 (the usual case: thousands of counts
+     * per tick are rare), split each gain into 16-bit limbs: each product is below 2^29 and a
+     * sum of four below 2^31, so the whole dot product needs 16 single-cycle MULS and 32-bit
+     * adds. The value is the same as below, bit for bit. */
+    if (small) {
+        int32_t h1 = 0;
+        int32_t h0 = 0;
+        int32_t l1 = 0;
+        int32_t l0 = 0;
+        size_t i;
+        for (i = 0; i < MEC_WHEELS; i++) {
+            const int32_t di = d[i];
+            h1 += di * mec_asr_s32(row->hi[i], 16u);
+            h0 += di * (int32_t)((uint32_t)row->hi[i] & 0xFFFFu);
+            l1 += di * mec_asr_s32(row->lo[i], 16u);
+            l0 += di * (int32_t)((uint32_t)row->lo[i] & 0xFFFFu);
+        }
+        *hi_sum = (int64_t)h1 * 65536 + h0;
+        *lo_sum = (int64_t)l1 * 65536 + l0;
+        return;
+    }
+#else
+    (void)small;
+#endif
     *hi_sum = mec_mul_s32_s64(d[0], row->hi[0]) + mec_mul_s32_s64(d[1], row->hi[1]) +
               mec_mul_s32_s64(d[2], row->hi[2]) + mec_mul_s32_s64(d[3], row->hi[3]);
-    *lo_sum = mec_mul_s32_u32_s64(d[0], row->lo[0]) + mec_mul_s32_u32_s64(d[1], row->lo[1]) +
-              mec_mul_s32_u32_s64(d[2], row->lo[2]) + mec_mul_s32_u32_s64(d[3], row->lo[3]);
+    *lo_sum = mec_mul_s32_s64(d[0], row->lo[0]) + mec_mul_s32_s64(d[1], row->lo[1]) +
+              mec_mul_s32_s64(d[2], row->lo[2]) + mec_mul_s32_s64(d[3], row->lo[3]);
 }
 
 /* round(value / 2^32) of mec_odom_dot's value. */
-static inline int64_t mec_odom_dot_q_minus32(const mec_odom_gain_row_t *row, const int32_t d[MEC_WHEELS])
+static inline int64_t mec_odom_dot_q_minus32(const mec_odom_gain_row_t *row,
+                                             const int32_t d[MEC_WHEELS], int small)
 {
     int64_t hi;
     int64_t lo;
-    mec_odom_dot(row, d, &hi, &lo);
+    mec_odom_dot(row, d, small, &hi, &lo);
     return hi + mec_rshr_s64(lo, 32u);
 }
 
@@ -237,6 +271,7 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
     int32_t s;
     int32_t c;
     int fault = 0;
+    int small = 1;
     size_t i;
 
     if ((odom == NULL) || (counts == NULL)) {
@@ -263,10 +298,16 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
         odom->fault_count++;
         return MEC_ERR_ODOM_DELTA;
     }
+    for (i = 0; i < MEC_WHEELS; i++) {
+        /* |d| < 2^13 for all wheels (see mec_odom_dot) */
+        if ((uint32_t)d[i] + 8191u > 16382u) {
+            small = 0;
+        }
+    }
 
-    dxb = mec_odom_dot_q_minus32(&odom->disp[0], d); /* Q32 m */
-    dyb = mec_odom_dot_q_minus32(&odom->disp[1], d);
-    mec_odom_dot(&odom->turn, d, &turn_hi, &turn_lo); /* turn_hi in Q32 turns */
+    dxb = mec_odom_dot_q_minus32(&odom->disp[0], d, small); /* Q32 m */
+    dyb = mec_odom_dot_q_minus32(&odom->disp[1], d, small);
+    mec_odom_dot(&odom->turn, d, small, &turn_hi, &turn_lo); /* turn_hi in Q32 turns */
     if ((dxb > MEC_ODOM_MAX_STEP_Q32_M) || (dxb < -MEC_ODOM_MAX_STEP_Q32_M) ||
         (dyb > MEC_ODOM_MAX_STEP_Q32_M) || (dyb < -MEC_ODOM_MAX_STEP_Q32_M) ||
         (turn_hi > 2 * (int64_t)MEC_ODOM_MAX_STEP_BANGLE) ||
@@ -325,7 +366,7 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
         odom->vel_q24[2] = mec_sat_s32(mec_rshr_s64(acc, 23u));
     }
     /* slip: Q48 to Q16 */
-    odom->slip_q16_rad_s = mec_sat_s32(mec_odom_dot_q_minus32(&odom->slip, d));
+    odom->slip_q16_rad_s = mec_sat_s32(mec_odom_dot_q_minus32(&odom->slip, d, small));
     return MEC_OK;
 }
 

@@ -266,8 +266,8 @@ static void coef_hold(const mec_traj_point_t *p, mec_traj_coef_t *c)
 
 /* ---- loading and time --------------------------------------------------------------------- */
 
-mec_status_t mec_traj_load(mec_traj_t *traj, const mec_traj_point_t *start,
-                           const mec_traj_segment_t *segs, uint32_t count, uint32_t *bad_index)
+static mec_status_t load(mec_traj_t *traj, const mec_traj_point_t *start, const mec_traj_segment_t *segs,
+                         uint32_t count, mec_traj_coef_t *cache, uint32_t *bad_index)
 {
     mec_traj_t t;
     const mec_traj_point_t *from = start;
@@ -285,7 +285,8 @@ mec_status_t mec_traj_load(mec_traj_t *traj, const mec_traj_point_t *start,
         return MEC_ERR_TRAJ_VALUE;
     }
     for (i = 0u; i < count; ++i) {
-        const mec_status_t st = mec_traj_segment_check(from, &segs[i], (i == 0u) ? &t.coef : NULL);
+        mec_traj_coef_t *dst = (cache != NULL) ? &cache[i] : ((i == 0u) ? &t.coef : NULL);
+        const mec_status_t st = mec_traj_segment_check(from, &segs[i], dst);
         if (st != MEC_OK) {
             if (bad_index != NULL) {
                 *bad_index = i;
@@ -294,6 +295,9 @@ mec_status_t mec_traj_load(mec_traj_t *traj, const mec_traj_point_t *start,
         }
         from = &segs[i].end;
     }
+    if (cache != NULL) {
+        t.coef = cache[0];
+    }
     t.segs = segs;
     t.count = count;
     t.index = 0u;
@@ -301,8 +305,31 @@ mec_status_t mec_traj_load(mec_traj_t *traj, const mec_traj_point_t *start,
     t.time_us = 0u;
     t.first = *start;
     t.start = *start;
+    t.cache = cache;
     *traj = t;
     return MEC_OK;
+}
+
+mec_status_t mec_traj_load(mec_traj_t *traj, const mec_traj_point_t *start,
+                           const mec_traj_segment_t *segs, uint32_t count, uint32_t *bad_index)
+{
+    return load(traj, start, segs, count, NULL, bad_index);
+}
+
+mec_status_t mec_traj_load_cached(mec_traj_t *traj, const mec_traj_point_t *start,
+                                  const mec_traj_segment_t *segs, uint32_t count,
+                                  mec_traj_coef_t *cache, uint32_t *bad_index)
+{
+    if (cache == NULL) {
+        return MEC_ERR_NULL;
+    }
+    return load(traj, start, segs, count, cache, bad_index);
+}
+
+/* The coefficients in use: the cache entry of the active segment, else the computed copy. */
+static const mec_traj_coef_t *active(const mec_traj_t *traj)
+{
+    return ((traj->cache != NULL) && (traj->index < traj->count)) ? &traj->cache[traj->index] : &traj->coef;
 }
 
 uint32_t mec_traj_finished(const mec_traj_t *traj)
@@ -319,12 +346,18 @@ uint32_t mec_traj_advance(mec_traj_t *traj, uint32_t dt_us)
     }
     traj->time_us += dt_us;
     e = (uint64_t)traj->elapsed_us + dt_us;
-    while (e >= traj->coef.duration_us) {
-        e -= traj->coef.duration_us;
+    while (e >= active(traj)->duration_us) {
+        e -= active(traj)->duration_us;
         traj->start = traj->segs[traj->index].end;
         traj->index += 1u;
+        if (traj->index >= traj->count) {
+            traj->index = traj->count;
+            coef_hold(&traj->start, &traj->coef);
+            traj->elapsed_us = 0u;
+            return 1u;
+        }
         /* every segment was checked at load, so a failure means the buffer changed: hold */
-        if ((traj->index >= traj->count) ||
+        if ((traj->cache == NULL) &&
             (mec_traj_segment_check(&traj->start, &traj->segs[traj->index], &traj->coef) != MEC_OK)) {
             traj->index = traj->count;
             coef_hold(&traj->start, &traj->coef);
@@ -342,7 +375,8 @@ void mec_traj_seek(mec_traj_t *traj, uint64_t time_us)
     traj->elapsed_us = 0u;
     traj->time_us = 0u;
     traj->start = traj->first;
-    if ((traj->count == 0u) || (mec_traj_segment_check(&traj->first, &traj->segs[0], &traj->coef) != MEC_OK)) {
+    if ((traj->count == 0u) ||
+        ((traj->cache == NULL) && (mec_traj_segment_check(&traj->first, &traj->segs[0], &traj->coef) != MEC_OK))) {
         traj->index = traj->count;
         coef_hold(&traj->first, &traj->coef);
         return;
@@ -390,7 +424,7 @@ static int32_t rshr_var(int32_t x, uint32_t n)
 
 void mec_traj_eval(const mec_traj_t *traj, mec_traj_ref_t *ref)
 {
-    const mec_traj_coef_t *c = &traj->coef;
+    const mec_traj_coef_t *c = active(traj);
     uint32_t tau = (uint32_t)(((uint64_t)traj->elapsed_us * c->tau_mul + (((uint64_t)1u << c->tau_shift) >> 1)) >>
                               c->tau_shift);
     int32_t t;

@@ -50,7 +50,7 @@ enum mec_alloc_flags {
  * Minimum-energy wheel torques for body velocity nu and body acceleration acc:
  * torque_q20[i] = (ff_acc (a, omega_dot) - ff_cor (h) - ff_cen omega^2)_i, Q11.20 N m,
  * h = omega z x v. Rounded once per wheel, saturated to int32_t.
- * Cannot fail. Cost: 9 32x32->64 multiplies per wheel plus 3. Reentrant, ISR-safe.
+ * Cannot fail. Cost: 6 32x32->64 multiplies per wheel plus 3. Reentrant, ISR-safe.
  */
 void mec_alloc_torques(const mec_geom_t *geom, const mec_body_vel_t *nu, const mec_body_acc_t *acc,
                        int32_t torque_q20[MEC_WHEELS]);

@@ -77,7 +77,7 @@ typedef struct mec_ctl_output {
 
 /*
  * The controller. All fields are owned by the mec_control_* functions; read them freely
- * (telemetry), write them only through the functions. Size: about 1.3 kB.
+ * (telemetry), write them only through the functions. Size: about 1.2 kB.
  */
 typedef struct mec_ctl {
     mec_robot_params_t params;
@@ -116,6 +116,13 @@ mec_status_t mec_control_set_params(mec_ctl_t *ctl, const mec_robot_params_t *pa
 mec_status_t mec_control_start(mec_ctl_t *ctl, const mec_traj_point_t *start, const mec_traj_segment_t *segs,
                                uint32_t count, uint32_t *bad_index);
 
+/*
+ * As mec_control_start, with the per-segment coefficients computed at load into cache
+ * (mec_traj_load_cached), so that no tick pays for a segment switch.
+ */
+mec_status_t mec_control_start_cached(mec_ctl_t *ctl, const mec_traj_point_t *start, const mec_traj_segment_t *segs,
+                                      uint32_t count, mec_traj_coef_t *cache, uint32_t *bad_index);
+
 /* Idle: zero voltages from the next tick on, integrators cleared. Cannot fail (ctl non-NULL). */
 void mec_control_stop(mec_ctl_t *ctl);
 
@@ -128,9 +135,10 @@ void mec_control_stop(mec_ctl_t *ctl);
  *                         is otherwise complete (time advances), so the loop can continue.
  * Cost: constant except at a segment switch (one segment computation); about 150 32x32->64
  * multiplies with odometry, two sin/cos and, only when saturated, one 64/32 division.
- * Measured (firmware/core/MOTION.md): about 2,000 instructions on Cortex-M3/M4 and 12,300 on
- * Cortex-M0+, 80,000 (M3/M4) and 270,000 (M0+) at a segment switch. May be called from the
- * timer interrupt, provided nothing else uses *ctl meanwhile.
+ * Measured (firmware/core/MOTION.md): about 1,900 instructions on Cortex-M3/M4 and 10,800 on
+ * Cortex-M0+; a segment switch adds about 55,000 (M3/M4) and 220,000 (M0+) unless the
+ * trajectory was started with mec_control_start_cached. May be called from the timer
+ * interrupt, provided nothing else uses *ctl meanwhile.
  */
 mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl_output_t *out);
 

@@ -167,8 +167,8 @@ typedef struct mec_geom {
  *                              (ff_acc, ff_cor) or >= 1 N m per (rad/s)^2 (ff_cen)
  * Checks run in the order listed, so the first failing group is reported.
  *
- * Cost: a few thousand instructions (64-bit arithmetic, several 64-bit divisions, sin/cos);
- * not for the control tick. Not for interrupts (it is slow), but reentrant: no state.
+ * Cost: about 270,000 instructions on Cortex-M4 and 750,000 on Cortex-M0+ (128-bit
+ * arithmetic, about a hundred 128-bit divisions, square roots); not for the control tick. Not for interrupts (it is slow), but reentrant: no state.
  */
 mec_status_t mec_geom_compute(const mec_robot_params_t *params, mec_geom_t *geom);
 

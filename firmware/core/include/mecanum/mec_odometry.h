@@ -54,12 +54,12 @@ typedef struct mec_pose {
 } mec_pose_t;
 
 /*
- * A gain row in 64 bits, split for 32x32->64 products: gain_i = (hi_i 2^32 + lo_i) 2^-frac,
- * with frac fixed per row (see mec_odom_t).
+ * A gain row in 64 bits, split for signed 32x32->64 products: gain_i = (hi_i 2^32 + lo_i)
+ * 2^-frac, both halves signed (lo_i in [-2^31, 2^31)), frac fixed per row (see mec_odom_t).
  */
 typedef struct mec_odom_gain_row {
     int32_t hi[MEC_WHEELS];
-    uint32_t lo[MEC_WHEELS];
+    int32_t lo[MEC_WHEELS];
 } mec_odom_gain_row_t;
 
 /*
@@ -129,9 +129,12 @@ mec_status_t mec_odom_reset(mec_odom_t *odom, const mec_pose_t *pose,
  * On MEC_ERR_ODOM_* the pose and outputs are unchanged, the reference counters take the new
  * values (so one glitch loses one step instead of every later one) and fault_count increments.
  *
- * Cost: 40 32x32->64 multiplies (5 more with MEC_ODOM_EXACT), half of them with one unsigned
- * operand, one sin/cos, no division, no loop; constant time. Measured by instruction-exact
- * emulation: about 540 instructions on Cortex-M3/M4, 3200 on Cortex-M0+ (docs/firmware-core.md). May be called from an interrupt if nothing else uses *odom meanwhile.
+ * Cost: 40 signed 32x32->64 multiplies (5 more with MEC_ODOM_EXACT), one sin/cos, no
+ * division, no loop; constant time. Counted in emulation: about 440 instructions on
+ * Cortex-M3/M4, 2100 on Cortex-M0+ (docs/firmware-core.md). The "step" limit on the heading is
+ * checked first on the upper half of the change, so steps between 1/8 and 1/4 turn may be
+ * refused by either check: both give MEC_ERR_ODOM_STEP.
+ * May be called from an interrupt if nothing else uses *odom meanwhile.
  */
 mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]);
 

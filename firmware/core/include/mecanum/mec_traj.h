@@ -133,7 +133,8 @@ typedef struct mec_traj {
     uint64_t time_us;          /* time since the start of the trajectory */
     mec_traj_point_t first;    /* start state of the trajectory (wire units) */
     mec_traj_point_t start;    /* start state of the active segment; the final state when finished */
-    mec_traj_coef_t coef;
+    const mec_traj_coef_t *cache; /* per-segment coefficients (mec_traj_load_cached), or NULL */
+    mec_traj_coef_t coef;      /* the active segment's coefficients when there is no cache */
 } mec_traj_t;
 
 /*
@@ -141,7 +142,7 @@ typedef struct mec_traj {
  * (coef may be NULL to check only). Returns MEC_OK, MEC_ERR_NULL (from or seg NULL),
  * MEC_ERR_TRAJ_DURATION (duration outside its limits), MEC_ERR_TRAJ_VALUE (a value of *from
  * or seg->end outside its limit, or a coefficient outside its Q-format: the segment moves too
- * far for its duration). Cost: about 50 128-bit divisions, about 80,000 instructions on
+ * far for its duration). Cost: about 50 128-bit divisions, about 55,000 instructions on
  * Cortex-M3/M4; not for an interrupt. Reentrant.
  */
 mec_status_t mec_traj_segment_check(const mec_traj_point_t *from, const mec_traj_segment_t *seg,
@@ -158,10 +159,21 @@ mec_status_t mec_traj_load(mec_traj_t *traj, const mec_traj_point_t *start,
                            const mec_traj_segment_t *segs, uint32_t count, uint32_t *bad_index);
 
 /*
+ * As mec_traj_load, and also writes every segment's coefficients to cache[0 .. count-1]
+ * (caller-owned, sizeof(mec_traj_coef_t) = 248 bytes per segment, kept alive and unchanged
+ * while the trajectory runs), so that a segment switch costs nothing: the tick's cost is then
+ * the same at a switch as elsewhere. On failure *traj is unchanged; cache may have been
+ * partly written. Returns as mec_traj_load (and MEC_ERR_NULL for a NULL cache).
+ */
+mec_status_t mec_traj_load_cached(mec_traj_t *traj, const mec_traj_point_t *start,
+                                  const mec_traj_segment_t *segs, uint32_t count,
+                                  mec_traj_coef_t *cache, uint32_t *bad_index);
+
+/*
  * Advances time by dt_us, switching segments as they end (one coefficient computation per
  * switch; time left over carries into the next segment). Returns 1 when the trajectory has
  * finished (time at or past the end of the last segment), else 0. Cannot fail.
- * Cost: a few instructions; a switch costs one mec_traj_segment_check.
+ * Cost: a few instructions; a switch costs one mec_traj_segment_check (nothing with a cache).
  */
 uint32_t mec_traj_advance(mec_traj_t *traj, uint32_t dt_us);
 

@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Sequence
 
 from .arm import ArmRunner, TARGETS
+from .inputs import DURATION_US
 
 __all__ = ["BenchError", "TickStats", "measure_ticks", "library_size", "run", "main",
            "FIXED_TICK", "FLOAT_TICK", "FIXED_STAGES", "FLOAT_STAGES", "TICK_TARGETS"]
@@ -57,7 +58,8 @@ FIXED_STAGES = ("mec_traj_eval", "mec_traj_advance", "mec_sincos", "mec_kin_inve
                 "mec_odom_update")
 FLOAT_STAGES = ("ft_traj_eval", "ft_traj_advance", "ft_kin_inverse", "ft_alloc", "ft_saturate",
                 "ft_odometry")
-DEFAULT_TICKS = 450
+#: One tick per millisecond of the benchmark trajectory (the kit profile runs at 1 kHz).
+DEFAULT_TICKS = DURATION_US // 1000
 SETUP_LIMIT = 500_000_000
 
 

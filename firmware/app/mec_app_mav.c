@@ -1,0 +1,381 @@
+/*
+ * mec_app_mav.c - the application behind MAVLink (contract in mec_app_mav.h).
+ */
+#include "mec_app_mav.h"
+
+#include <stddef.h>
+#include <string.h>
+
+#include "mec_f32.h"
+#include "mecanum/mec_fix.h"
+
+/* The application's enums are the dialect's: checked at compile time, so one cannot drift. */
+typedef char mec_app_check_modes[((int)MEC_APP_DISARMED == (int)MEC_MODE_DISARMED && (int)MEC_APP_IDLE == (int)MEC_MODE_IDLE &&
+                                  (int)MEC_APP_RUNNING == (int)MEC_MODE_RUNNING && (int)MEC_APP_PAUSED == (int)MEC_MODE_PAUSED &&
+                                  (int)MEC_APP_STOPPING == (int)MEC_MODE_STOPPING && (int)MEC_APP_TELEOP == (int)MEC_MODE_TELEOP &&
+                                  (int)MEC_APP_ESTOP == (int)MEC_MODE_ESTOP && (int)MEC_APP_FAULT == (int)MEC_MODE_FAULT)
+                                     ? 1
+                                     : -1];
+typedef char mec_app_check_cmds[((int)MEC_APP_CMD_ARM == (int)MEC_CMD_ARM && (int)MEC_APP_CMD_DISARM == (int)MEC_CMD_DISARM &&
+                                 (int)MEC_APP_CMD_START == (int)MEC_CMD_START && (int)MEC_APP_CMD_PAUSE == (int)MEC_CMD_PAUSE &&
+                                 (int)MEC_APP_CMD_RESUME == (int)MEC_CMD_RESUME && (int)MEC_APP_CMD_STOP == (int)MEC_CMD_STOP &&
+                                 (int)MEC_APP_CMD_ESTOP == (int)MEC_CMD_ESTOP && (int)MEC_APP_CMD_CLEAR == (int)MEC_CMD_CLEAR)
+                                    ? 1
+                                    : -1];
+typedef char mec_app_check_faults[((int)MEC_APP_FAULT_WATCHDOG == (int)MEC_FAULT_WATCHDOG && (int)MEC_APP_FAULT_ESTOP == (int)MEC_FAULT_ESTOP &&
+                                   (int)MEC_APP_FAULT_SUPPLY == (int)MEC_FAULT_SUPPLY && (int)MEC_APP_FAULT_ENCODER == (int)MEC_FAULT_ENCODER &&
+                                   (int)MEC_APP_FAULT_SLIP == (int)MEC_FAULT_SLIP &&
+                                   (int)MEC_APP_FAULT_SATURATION == (int)MEC_FAULT_SATURATION &&
+                                   (int)MEC_APP_FAULT_TRACKING == (int)MEC_FAULT_TRACKING &&
+                                   (int)MEC_APP_EVENT_FAULT_SET == (int)MEC_EVENT_KIND_FAULT_SET &&
+                                   (int)MEC_APP_EVENT_FAULT_CLEARED == (int)MEC_EVENT_KIND_FAULT_CLEARED &&
+                                   (int)MEC_APP_EVENT_LIMIT == (int)MEC_EVENT_KIND_LIMIT &&
+                                   (int)MEC_APP_EVENT_REFUSED == (int)MEC_EVENT_KIND_REFUSED)
+                                      ? 1
+                                      : -1];
+
+static uint16_t magnitude(mec_status_t st)
+{
+    return (st < 0 && st > -65536) ? (uint16_t)(-st) : (uint16_t)0u;
+}
+
+static int16_t sat16(int64_t v)
+{
+    return (int16_t)(v > 32767 ? 32767 : (v < -32768 ? -32768 : v));
+}
+
+/* round(v * 1000 / 2^frac): a Q value in milli-units. */
+static int64_t milli(int64_t v, uint32_t frac)
+{
+    return mec_rshr_s64(v * 1000, frac);
+}
+
+static void emit(mec_app_mav_t *m, const mavlink_message_t *msg)
+{
+    m->send(m->send_ctx, msg);
+}
+
+static int targets_us(const mec_app_mav_t *m, uint8_t sys, uint8_t comp)
+{
+    return sys == m->link.system_id && comp == m->link.component_id;
+}
+
+static void send_event(mec_app_mav_t *m, const mec_app_event_t *e)
+{
+    mavlink_message_t out;
+    (void)mavlink_msg_mec_event_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out, e->value,
+                                          e->error, e->kind, e->flag);
+    emit(m, &out);
+}
+
+static void send_refused(mec_app_mav_t *m, int32_t value, mec_status_t st)
+{
+    mec_app_event_t e;
+    e.value = value;
+    e.error = magnitude(st);
+    e.kind = (uint8_t)MEC_APP_EVENT_REFUSED;
+    e.flag = 0u;
+    m->refused++;
+    send_event(m, &e);
+}
+
+// ---- the application's parameters -------------------------------------------------------------
+
+static void app_param_value(mec_app_mav_t *m, uint32_t i)
+{
+    mavlink_param_value_t v;
+    mavlink_message_t out;
+    uint32_t bits;
+    size_t k;
+    memset(&v, 0, sizeof v);
+    bits = mec_f32_from_i32(m->app->param[i]);
+    memcpy(&v.param_value, &bits, sizeof bits); /* the float's bits, no float arithmetic */
+    v.param_count = (uint16_t)(MEC_PARAM_COUNT + MEC_APP_PARAM_COUNT);
+    v.param_index = (uint16_t)(MEC_PARAM_COUNT + i);
+    v.param_type = (uint8_t)MAV_PARAM_TYPE_INT32;
+    for (k = 0u; mec_app_param_table[i].name[k] != '\0' && k < sizeof v.param_id; ++k) {
+        v.param_id[k] = mec_app_param_table[i].name[k];
+    }
+    (void)mavlink_msg_param_value_encode_chan(m->link.system_id, m->link.component_id, m->link.chan, &out, &v);
+    emit(m, &out);
+}
+
+static void app_mec_param_value(mec_app_mav_t *m, uint32_t index, mec_status_t st)
+{
+    mavlink_message_t out;
+    int32_t value = 0;
+    if (index >= (uint32_t)MEC_PARAM_COUNT) {
+        (void)mec_app_param_get(m->app, index - (uint32_t)MEC_PARAM_COUNT, &value);
+    }
+    (void)mavlink_msg_mec_param_value_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out, value,
+                                                (uint16_t)index, magnitude(st));
+    emit(m, &out);
+}
+
+/* Returns 1 when the message concerned an application parameter and was answered here. */
+static int app_params(mec_app_mav_t *m, const mavlink_message_t *in)
+{
+    uint32_t i = 0u;
+    switch (in->msgid) {
+    case MAVLINK_MSG_ID_PARAM_SET: {
+        mavlink_param_set_t p;
+        uint32_t bits;
+        int32_t value = 0;
+        mec_status_t st;
+        mavlink_msg_param_set_decode(in, &p);
+        if (!targets_us(m, p.target_system, p.target_component) || mec_app_param_find(p.param_id, &i) != MEC_OK) {
+            return 0;
+        }
+        memcpy(&bits, &p.param_value, sizeof bits);
+        st = (p.param_type == (uint8_t)MAV_PARAM_TYPE_INT32) ? mec_i32_from_f32(bits, &value) : MEC_ERR_PARAM_TYPE;
+        if (st == MEC_OK) {
+            st = mec_app_param_set(m->app, i, value);
+        }
+        app_param_value(m, i);
+        if (st != MEC_OK) {
+            send_refused(m, (int32_t)(MEC_PARAM_COUNT + i), st);
+        }
+        return 1;
+    }
+    case MAVLINK_MSG_ID_PARAM_REQUEST_READ: {
+        mavlink_param_request_read_t p;
+        mavlink_msg_param_request_read_decode(in, &p);
+        if (!targets_us(m, p.target_system, p.target_component)) {
+            return 0;
+        }
+        if (p.param_index >= (int16_t)MEC_PARAM_COUNT &&
+            p.param_index < (int16_t)(MEC_PARAM_COUNT + MEC_APP_PARAM_COUNT)) {
+            i = (uint32_t)p.param_index - (uint32_t)MEC_PARAM_COUNT;
+        } else if (p.param_index >= 0 || mec_app_param_find(p.param_id, &i) != MEC_OK) {
+            return 0;
+        }
+        app_param_value(m, i);
+        return 1;
+    }
+    case MAVLINK_MSG_ID_MEC_PARAM_GET: {
+        mavlink_mec_param_get_t p;
+        mavlink_msg_mec_param_get_decode(in, &p);
+        if (!targets_us(m, p.target_system, p.target_component) || p.index < (uint16_t)MEC_PARAM_COUNT) {
+            return 0;
+        }
+        app_mec_param_value(m, p.index,
+                            (p.index < (uint16_t)(MEC_PARAM_COUNT + MEC_APP_PARAM_COUNT)) ? MEC_OK : MEC_ERR_PARAM_INDEX);
+        return 1;
+    }
+    case MAVLINK_MSG_ID_MEC_PARAM_SET: {
+        mavlink_mec_param_set_t p;
+        mavlink_msg_mec_param_set_decode(in, &p);
+        if (!targets_us(m, p.target_system, p.target_component) || p.index < (uint16_t)MEC_PARAM_COUNT) {
+            return 0;
+        }
+        app_mec_param_value(m, p.index,
+                            mec_app_param_set(m->app, (uint32_t)p.index - (uint32_t)MEC_PARAM_COUNT, p.value));
+        return 1;
+    }
+    default:
+        return 0;
+    }
+}
+
+// ---- receive ---------------------------------------------------------------------------------
+
+static void link_handle(mec_app_mav_t *m, const mavlink_message_t *in)
+{
+    mavlink_message_t out;
+    const int r = mec_link_mav_handle(&m->link, mec_app_now_ms(m->app), in, &out);
+    if (r == 1) {
+        emit(m, &out);
+        if (out.msgid == MAVLINK_MSG_ID_MEC_IDENTITY) {
+            mec_link_mav_build_id(&m->link, &out);
+            emit(m, &out);
+        }
+    }
+    while (mec_link_mav_poll(&m->link, &out) == 1) {
+        emit(m, &out);
+    }
+    if (memcmp(&m->params, &m->app->ctl.params, sizeof m->params) != 0) {
+        const mec_status_t st = mec_app_set_robot_params(m->app, &m->params);
+        if (st != MEC_OK) {
+            m->params = m->app->ctl.params;
+            m->geom = m->app->ctl.geom;
+            send_refused(m, (int32_t)in->msgid, st);
+        }
+    }
+}
+
+void mec_app_mav_receive(mec_app_mav_t *m, const mavlink_message_t *in)
+{
+    mavlink_message_t out;
+    if (m == NULL || in == NULL) {
+        return;
+    }
+    m->rx_messages++;
+    switch (in->msgid) {
+    case MAVLINK_MSG_ID_MEC_COMMAND: {
+        mavlink_mec_command_t c;
+        mec_status_t st;
+        mavlink_msg_mec_command_decode(in, &c);
+        if (c.command == (uint8_t)MEC_CMD_IDENTIFY) {
+            link_handle(m, in);
+            return;
+        }
+        if (!targets_us(m, c.target_system, c.target_component)) {
+            return;
+        }
+        st = mec_app_command(m->app, (int32_t)c.command, c.traj_id);
+        (void)mavlink_msg_mec_command_ack_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
+                                                    c.command, magnitude(st), (uint8_t)m->app->mode);
+        emit(m, &out);
+        return;
+    }
+    case MAVLINK_MSG_ID_MEC_TELEOP: {
+        mavlink_mec_teleop_t t;
+        mec_status_t st;
+        mavlink_msg_mec_teleop_decode(in, &t);
+        if (!targets_us(m, t.target_system, t.target_component)) {
+            return;
+        }
+        st = mec_app_teleop(m->app, t.vx_mm_s, t.vy_mm_s, t.omega_mrad_s);
+        if (st != MEC_OK) {
+            send_refused(m, (int32_t)in->msgid, st);
+        }
+        return;
+    }
+    default:
+        if (app_params(m, in) == 0) {
+            link_handle(m, in);
+        }
+        return;
+    }
+}
+
+// ---- telemetry ---------------------------------------------------------------------------------
+
+static void send_heartbeat(mec_app_mav_t *m)
+{
+    mavlink_message_t out;
+    const mec_app_t *a = m->app;
+    const int armed = a->mode != MEC_APP_DISARMED && a->mode != MEC_APP_ESTOP && a->mode != MEC_APP_FAULT;
+    uint8_t state = (uint8_t)MAV_STATE_STANDBY;
+    if (a->mode == MEC_APP_ESTOP || a->mode == MEC_APP_FAULT) {
+        state = (uint8_t)MAV_STATE_CRITICAL;
+    } else if (armed) {
+        state = (uint8_t)MAV_STATE_ACTIVE;
+    }
+    (void)mavlink_msg_heartbeat_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
+                                          (uint8_t)MAV_TYPE_GROUND_ROVER, (uint8_t)MAV_AUTOPILOT_GENERIC,
+                                          (uint8_t)(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED |
+                                                    (armed ? MAV_MODE_FLAG_SAFETY_ARMED : 0)),
+                                          (uint32_t)a->mode, state);
+    emit(m, &out);
+    (void)mavlink_msg_mec_status_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out, a->faults,
+                                           a->active_id, (uint8_t)a->mode);
+    emit(m, &out);
+}
+
+static void send_pose(mec_app_mav_t *m)
+{
+    mavlink_message_t out;
+    const mec_odom_t *o = &m->app->ctl.odom;
+    const int32_t psi = mec_bangle_to_rad_q29(mec_pose_heading(&o->pose));
+    (void)mavlink_msg_mec_pose_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
+                                         mec_sat_s32(milli(o->pose.x_q32_m, 32u)),
+                                         mec_sat_s32(milli(o->pose.y_q32_m, 32u)));
+    emit(m, &out);
+    (void)mavlink_msg_mec_heading_vel_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
+                                                sat16(milli(psi, 29u)), sat16(milli(o->vel_q24[0], 24u)),
+                                                sat16(milli(o->vel_q24[1], 24u)), sat16(milli(o->vel_q24[2], 24u)));
+    emit(m, &out);
+}
+
+static void send_wheels(mec_app_mav_t *m)
+{
+    mavlink_message_t out;
+    const mec_app_t *a = m->app;
+    uint32_t i;
+    for (i = 0u; i < (uint32_t)MEC_WHEELS; ++i) {
+        (void)mavlink_msg_mec_wheel_state_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
+                                                    mec_sat_s32(milli(a->out.rate_meas_q16[i], 16u)),
+                                                    sat16(milli(a->out.volt_q16[i], 16u)), (uint8_t)(i + 1u));
+        emit(m, &out);
+    }
+    for (i = 0u; i < (uint32_t)MEC_WHEELS; ++i) {
+        (void)mavlink_msg_mec_wheel_count_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
+                                                    mec_s32_from_u32(a->counts[i]), (uint8_t)(i + 1u));
+        emit(m, &out);
+    }
+    (void)mavlink_msg_mec_slip_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
+                                         mec_sat_s32(milli(a->out.slip_q16_rad_s, 16u)));
+    emit(m, &out);
+}
+
+static void send_traj(mec_app_mav_t *m)
+{
+    mavlink_message_t out;
+    const mec_app_t *a = m->app;
+    const int running = a->mode == MEC_APP_RUNNING || a->mode == MEC_APP_PAUSED;
+    const uint32_t t_ms = running ? (uint32_t)(a->ctl.traj.time_us / 1000u) : 0u;
+    const uint16_t seg = running ? (uint16_t)(a->ctl.traj.index + 1u) : (uint16_t)0u;
+    (void)mavlink_msg_mec_traj_progress_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out, t_ms,
+                                                  running ? a->active_id : (uint16_t)0u, seg);
+    emit(m, &out);
+    (void)mavlink_msg_mec_tracking_error_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
+                                                   sat16(a->track_err_mm[0]), sat16(a->track_err_mm[1]),
+                                                   sat16(a->track_err_mrad));
+    emit(m, &out);
+}
+
+void mec_app_mav_after_tick(mec_app_mav_t *m)
+{
+    uint32_t due;
+    mec_app_event_t e;
+    mec_upload_reply_t r;
+    mavlink_message_t out;
+    if (m == NULL) {
+        return;
+    }
+    due = mec_app_telemetry_due(m->app);
+    if ((due & (1u << MEC_APP_TLM_HEARTBEAT)) != 0u) {
+        send_heartbeat(m);
+    }
+    if ((due & (1u << MEC_APP_TLM_POSE)) != 0u) {
+        send_pose(m);
+    }
+    if ((due & (1u << MEC_APP_TLM_WHEELS)) != 0u) {
+        send_wheels(m);
+    }
+    if ((due & (1u << MEC_APP_TLM_TRAJ)) != 0u) {
+        send_traj(m);
+    }
+    while (mec_app_event_pop(m->app, &e) == 1) {
+        send_event(m, &e);
+    }
+    if (m->app->upload != NULL && mec_upload_poll(m->app->upload, mec_app_now_ms(m->app), &r) == MEC_OK &&
+        mec_link_mav_reply(&m->link, &r, &out) == 1) {
+        emit(m, &out);
+    }
+}
+
+mec_status_t mec_app_mav_init(mec_app_mav_t *m, mec_app_t *app, const mec_link_identity_t *identity,
+                              uint8_t system_id, uint8_t component_id, uint8_t chan, mec_app_send_fn send,
+                              void *send_ctx)
+{
+    if (m == NULL || app == NULL || identity == NULL || send == NULL) {
+        return MEC_ERR_NULL;
+    }
+    memset(m, 0, sizeof *m);
+    m->app = app;
+    m->params = app->ctl.params;
+    m->geom = app->ctl.geom;
+    m->link_params.params = &m->params;
+    m->link_params.geom = &m->geom;
+    m->link.upload = app->upload;
+    m->link.params = &m->link_params;
+    m->link.identity = *identity;
+    m->link.system_id = system_id;
+    m->link.component_id = component_id;
+    m->link.chan = chan;
+    m->send = send;
+    m->send_ctx = send_ctx;
+    return MEC_OK;
+}

@@ -1,0 +1,107 @@
+/*
+ * plant.h - the robot as a physical system, in double precision, for SITL and the host-side
+ * plant of the QEMU runs.
+ *
+ * Model (docs/conventions.md, body-frame form; docs/sitl.md describes what is left out):
+ *  - state: world pose (x, y, psi) of G, body velocity nu = (v_x, v_y, omega), wheel angles phi_i;
+ *  - rigid-body dynamics with the no-slip roller constraint phi_dot = K nu:
+ *        M_b nu_dot = K^T M - h(nu),
+ *        M_b = [[m, 0, -c_y], [0, m, c_x], [-c_y, c_x, I_z]] + J_w33 K^T K,
+ *        h(nu) = (-m w v_y - w^2 c_x, m w v_x - w^2 c_y, w (c . v));
+ *  - DC motors at the wheel: M_i = C_u U_i - C_v phi_dot_i, U_i clamped to +-supply_v (the
+ *    supply limit); C_u, C_v are the wheel-side constants (gearbox included, as the core's);
+ *  - encoders: integer counts floor(phi_i * counts_per_rev * encoder_gear / 2 pi), plus optional
+ *    Gaussian count noise (a seeded generator, measurement noise only: it never accumulates),
+ *    wrapping at 16 or 32 bits as the counter of a timer does;
+ *  - integration: classical RK4 at a fixed step dt_s, voltages held over the step (the zero-order
+ *    hold of a PWM updated once per control tick), substeps RK4 steps per plant_step.
+ * Wheel slip (traction exceeded) is not modelled yet: the contact never slips.
+ *
+ * Contract: no allocation, no global state; one plant_t per robot; functions are reentrant on
+ * distinct plants. Returns PLANT_OK or a negative PLANT_ERR_* code; a refused call changes
+ * nothing.
+ */
+#ifndef MEC_SIM_PLANT_H
+#define MEC_SIM_PLANT_H
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+enum plant_status {
+    PLANT_OK = 0,
+    PLANT_ERR_NULL = -1,       /* a pointer argument is NULL */
+    PLANT_ERR_GEOMETRY = -2,   /* R <= 0, sin(delta_i) = 0, rank(K) < 3, singular mass matrix */
+    PLANT_ERR_MASS = -3,       /* a mass or inertia negative or not finite, total mass 0 */
+    PLANT_ERR_MOTOR = -4,      /* C_u <= 0, C_v < 0 or supply_v <= 0 */
+    PLANT_ERR_ENCODER = -5,    /* counts_per_rev or encoder_gear <= 0, counter_bits not 16/32 */
+    PLANT_ERR_STEP = -6,       /* dt_s <= 0 or not finite, substeps 0, noise < 0 */
+    PLANT_ERR_INPUT = -7       /* a voltage is NaN or infinite */
+};
+
+enum { PLANT_WHEELS = 4, PLANT_STATES = 10 };
+
+typedef struct plant_config {
+    double a_m[PLANT_WHEELS];       /* wheel positions relative to G, body frame */
+    double b_m[PLANT_WHEELS];
+    double delta_rad[PLANT_WHEELS]; /* roller angles (thesis Fig. 2.2) */
+    double R_m;
+    double m_G_kg;
+    double m_w_kg;
+    double J_Gzz_kg_m2;
+    double J_w22_kg_m2;
+    double J_w33_kg_m2;
+    double cu_n_m_per_v;            /* wheel side */
+    double cv_n_m_s_per_rad;
+    double supply_v;
+    double counts_per_rev;          /* encoder counts per turn of the encoder shaft */
+    double encoder_gear;            /* encoder shaft turns per wheel turn (1: on the wheel) */
+    uint32_t counter_bits;          /* 16 or 32 */
+    double count_noise;             /* standard deviation of the count noise, counts; 0 off */
+    uint64_t seed;                  /* noise generator seed */
+    double dt_s;                    /* one plant_step */
+    uint32_t substeps;              /* RK4 steps per plant_step, >= 1 */
+} plant_config_t;
+
+/* State vector order: x, y, psi, v_x, v_y, omega, phi_1 .. phi_4. */
+typedef struct plant {
+    plant_config_t cfg;
+    double K[PLANT_WHEELS][3];
+    double Mb_inv[3][3];
+    double m_kg;
+    double c_m[2];                  /* first moment of the wheel masses, kg m */
+    double Iz;
+    double state[PLANT_STATES];
+    double t_s;
+    double volt[PLANT_WHEELS];      /* applied (clamped) voltages of the last step */
+    double torque[PLANT_WHEELS];    /* motor torques at the start of the last step */
+    uint64_t rng;
+    uint64_t steps;
+} plant_t;
+
+/* Checks *cfg and initialises *p at rest at the origin. Returns PLANT_OK or a PLANT_ERR_* code. */
+int plant_init(plant_t *p, const plant_config_t *cfg);
+
+/* Sets the pose (x, y, psi), body velocity nu and wheel angles (may be NULL: all zero). */
+int plant_set_state(plant_t *p, const double pose[3], const double nu[3], const double phi[PLANT_WHEELS]);
+
+/* One step of dt_s with the voltages held (clamped to +-supply_v). PLANT_ERR_INPUT for NaN/inf. */
+int plant_step(plant_t *p, const double volt_v[PLANT_WHEELS]);
+
+/* State derivative at state y with voltages u (already clamped), for tests. */
+int plant_derivative(const plant_t *p, const double y[PLANT_STATES], const double u[PLANT_WHEELS],
+                     double dy[PLANT_STATES]);
+
+/* Encoder counters now (wrapped to counter_bits; noise drawn per call when enabled). */
+void plant_counts(plant_t *p, uint32_t counts[PLANT_WHEELS]);
+
+/* Wheel rates K nu, rad/s. */
+void plant_wheel_rates(const plant_t *p, double rate_rad_s[PLANT_WHEELS]);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* MEC_SIM_PLANT_H */
