@@ -74,8 +74,13 @@ static void push_event(mec_app_t *app, uint8_t kind, uint8_t flag, uint16_t erro
 {
     mec_app_event_t *e;
     if (app->ev_count >= (uint32_t)MEC_APP_EVENTS) {
+        /* A full queue keeps fault events: they make room by dropping the oldest event. */
         app->ev_dropped++;
-        return;
+        if (kind != (uint8_t)MEC_APP_EVENT_FAULT_SET && kind != (uint8_t)MEC_APP_EVENT_FAULT_CLEARED) {
+            return;
+        }
+        app->ev_head = (app->ev_head + 1u) % (uint32_t)MEC_APP_EVENTS;
+        app->ev_count--;
     }
     e = &app->events[(app->ev_head + app->ev_count) % (uint32_t)MEC_APP_EVENTS];
     e->kind = kind;
@@ -552,7 +557,9 @@ mec_status_t mec_app_tick(mec_app_t *app, const uint32_t counts[MEC_WHEELS], mec
         to_idle(app);
     } else if (app->mode == MEC_APP_STOPPING && (out->flags & MEC_CTL_FLAG_TRAJ_DONE) != 0u) {
         if ((app->faults & MEC_APP_FAULT_WATCHDOG) != 0u) {
-            motors_off(app);
+            /* The wheels are held at zero rate by the loop rather than left to coast. */
+            (void)plan_hold(app);
+            release_active(app);
             app->mode = MEC_APP_FAULT;
         } else {
             to_idle(app);

@@ -25,7 +25,9 @@
  *             watchdog runs. STOP -> STOPPING.
  *   ESTOP     emergency stop: voltages zero at once (controller idle), the upload's active
  *             trajectory released, fault ESTOP latched. Only CLEAR leaves it (-> DISARMED).
- *   FAULT     a latched fault stopped the robot: voltages zero. CLEAR -> DISARMED.
+ *   FAULT     a latched fault stopped the robot. After a watchdog stop with WDG_ACTION STOP the
+ *             rate loop holds the wheels at zero rate; after an encoder fault or WDG_ACTION OFF
+ *             the voltages are zero. CLEAR -> DISARMED.
  * ESTOP is accepted in every mode. CLEAR in any other mode than ESTOP and FAULT is refused.
  * After CLEAR the robot is disarmed on purpose: moving again takes an explicit ARM.
  *
@@ -215,7 +217,7 @@ mec_status_t mec_app_teleop(mec_app_t *app, int32_t vx_mm_s, int32_t vy_mm_s, in
  * One control tick with the encoder counts read now: watchdog, control tick, mode transitions
  * (end of trajectory, end of a stop, encoder faults), events, tracking error; time advances by
  * one control period. *out receives the tick's outputs (also kept in app->out). Voltages are zero
- * in DISARMED, ESTOP and FAULT. Returns MEC_OK, MEC_ERR_NULL, or the control tick's odometry
+ * in DISARMED, ESTOP and (but for a watchdog stop) FAULT. Returns MEC_OK, MEC_ERR_NULL, or the control tick's odometry
  * code (the fault ENCODER is then latched and the mode is FAULT).
  */
 mec_status_t mec_app_tick(mec_app_t *app, const uint32_t counts[MEC_WHEELS], mec_ctl_output_t *out);

@@ -105,7 +105,8 @@ uint32_t mec_hal_encoder_bits(void);
 
 /*
  * Queues len bytes for transmission, all or none. Returns len, MEC_ERR_HAL_BUSY (not enough
- * room: nothing queued), MEC_ERR_HAL_ARG (data NULL with len > 0). ISR: no. O(len).
+ * room: nothing queued), MEC_ERR_HAL_ARG (data NULL with len > 0), MEC_ERR_HAL_TIMEOUT (a
+ * board that sends without a queue found the transmitter stuck). ISR: no. O(len).
  */
 int32_t mec_hal_serial_write(const uint8_t *data, uint32_t len);
 
@@ -149,7 +150,8 @@ int32_t mec_hal_can_receive(mec_hal_can_frame_t *frame);
 uint32_t mec_hal_flash_sector_size(void);          /* bytes, the same for both sectors */
 uint32_t mec_hal_flash_erase_max_ms(void);
 
-/* Returns MEC_HAL_OK, MEC_ERR_HAL_ARG (sector > 1), MEC_ERR_HAL_FLASH_ERASE. ISR: no. */
+/* Returns MEC_HAL_OK, MEC_ERR_HAL_ARG (sector > 1), MEC_ERR_HAL_BUSY (motors armed: refused),
+ * MEC_ERR_HAL_FLASH_ERASE. ISR: no. */
 int32_t mec_hal_flash_erase(uint32_t sector);
 
 /*

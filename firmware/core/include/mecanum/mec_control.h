@@ -66,7 +66,7 @@ typedef struct mec_ctl_output {
     int32_t volt_ff_q16[MEC_WHEELS];     /* feedforward voltages (before feedback, saturation) */
     int32_t torque_ff_q20[MEC_WHEELS];   /* feedforward torques, Q11.20 N m */
     int32_t rate_ref_q16[MEC_WHEELS];    /* reference wheel rates */
-    int32_t rate_meas_q16[MEC_WHEELS];   /* measured wheel rates (count delta / period) */
+    int32_t rate_meas_q16[MEC_WHEELS];   /* measured rates (count delta / period), +-16384 rad/s */
     int32_t slip_q16_rad_s;              /* slip residual of the measured rates */
     uint32_t flags;                      /* enum mec_ctl_flags */
     mec_status_t status;                 /* the tick's return value */
