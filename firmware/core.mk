@@ -137,7 +137,8 @@ $(BUILD)/fwtest/$(1)/libmeccore.a: $$(FW_TEST_OBJS_$(1))
 	@rm -f $$@
 	ar rcs $$@ $$^
 
-$(patsubst $(ROOT)/tests/firmware/%.c,$(BUILD)/fwtest/$(1)/%,$(FW_TESTS)): $(BUILD)/fwtest/$(1)/%: $(ROOT)/tests/firmware/%.c $(FW_TEST_SUPPORT) $(BUILD)/fwtest/$(1)/libmeccore.a $(wildcard $(ROOT)/tests/firmware/support/*.h)
+$(patsubst $(ROOT)/tests/firmware/%.c,$(BUILD)/fwtest/$(1)/%,$(FW_TESTS)): $(BUILD)/fwtest/$(1)/%: $(ROOT)/tests/firmware/%.c $(FW_TEST_SUPPORT) $(BUILD)/fwtest/$(1)/libmeccore.a $(wildcard $(ROOT)/tests/firmware/support/*.h) \
+  $(wildcard $(ROOT)/tests/firmware/*.h)
 	@mkdir -p $$(@D)
 	$(FW_TEST_CC_$(1)) $(FW_WARN) $(FW_TEST_FLAGS_$(1)) -I$(FW_INC) -I$(ROOT)/tests/firmware/support \
 	  $$< $(FW_TEST_SUPPORT) $(BUILD)/fwtest/$(1)/libmeccore.a $(FW_TEST_LIBS) -o $$@

@@ -352,6 +352,14 @@ static mec_status_t start_traj(mec_app_t *app, uint16_t traj_id)
     }
     app->active_id = traj_id;
     app->run_id = traj_id;
+    /* Telemetry restarts its schedule with the run, so repeated runs are sampled at the same
+     * trajectory times and their logs line up sample by sample. */
+    {
+        uint32_t g;
+        for (g = 0u; g < (uint32_t)MEC_APP_TLM_GROUPS; ++g) {
+            app->tlm_next_us[g] = app->now_us;
+        }
+    }
     return MEC_OK;
 }
 
@@ -538,7 +546,8 @@ mec_status_t mec_app_tick(mec_app_t *app, const uint32_t counts[MEC_WHEELS], mec
     }
     watchdog(app);
     if (app->mode == MEC_APP_TELEOP && app->ctl.traj.index >= 1u &&
-        app->ctl.traj.elapsed_us >= app->synth[app->synth_slot][1].duration_us / 2u) {
+        (mec_traj_finished(&app->ctl.traj) != 0u ||
+         app->ctl.traj.elapsed_us >= app->synth[app->synth_slot][1].duration_us / 2u)) {
         /* Commands still arrive but slowly: extend the cruise from where it is. */
         (void)plan_teleop(app, app->teleop_cmd);
     }

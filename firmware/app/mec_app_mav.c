@@ -179,6 +179,48 @@ static int app_params(mec_app_mav_t *m, const mavlink_message_t *in)
 
 // ---- receive ---------------------------------------------------------------------------------
 
+static void link_handle(mec_app_mav_t *m, const mavlink_message_t *in);
+
+/* The robot's parameters change only while it stands still (mec_app_set_robot_params): a set
+ * while it moves is answered here with the unchanged value and MEC_ERROR_STATE, before mec_link
+ * would report the new value as taken. Returns 1 when the message was answered. */
+static int robot_param_while_moving(mec_app_mav_t *m, const mavlink_message_t *in)
+{
+    mavlink_message_t out;
+    if (m->app->mode == MEC_APP_DISARMED || m->app->mode == MEC_APP_IDLE) {
+        return 0;
+    }
+    if (in->msgid == MAVLINK_MSG_ID_PARAM_SET) {
+        mavlink_param_set_t p;
+        mavlink_message_t read;
+        uint32_t index = 0u;
+        mavlink_msg_param_set_decode(in, &p);
+        if (!targets_us(m, p.target_system, p.target_component) || mec_param_find(p.param_id, &index) != MEC_OK) {
+            return 0;
+        }
+        /* PARAM_VALUE of the unchanged value, as mec_link encodes it */
+        (void)mavlink_msg_param_request_read_pack_chan(in->sysid, in->compid, m->link.chan, &read, p.target_system,
+                                                       p.target_component, p.param_id, -1);
+        link_handle(m, &read);
+        send_refused(m, (int32_t)index, MEC_ERR_STATE);
+        return 1;
+    }
+    if (in->msgid == MAVLINK_MSG_ID_MEC_PARAM_SET) {
+        mavlink_mec_param_set_t p;
+        int32_t value = 0;
+        mavlink_msg_mec_param_set_decode(in, &p);
+        if (!targets_us(m, p.target_system, p.target_component) || p.index >= (uint16_t)MEC_PARAM_COUNT) {
+            return 0;
+        }
+        (void)mec_param_get(&m->app->ctl.params, p.index, &value);
+        (void)mavlink_msg_mec_param_value_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out, value,
+                                                    p.index, magnitude(MEC_ERR_STATE));
+        emit(m, &out);
+        return 1;
+    }
+    return 0;
+}
+
 static void link_handle(mec_app_mav_t *m, const mavlink_message_t *in)
 {
     mavlink_message_t out;
@@ -242,7 +284,7 @@ void mec_app_mav_receive(mec_app_mav_t *m, const mavlink_message_t *in)
         return;
     }
     default:
-        if (app_params(m, in) == 0) {
+        if (app_params(m, in) == 0 && robot_param_while_moving(m, in) == 0) {
             link_handle(m, in);
         }
         return;

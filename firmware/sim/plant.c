@@ -66,8 +66,12 @@ int plant_init(plant_t *p, const plant_config_t *cfg)
         (cfg->counter_bits != 16u && cfg->counter_bits != 32u)) {
         return PLANT_ERR_ENCODER;
     }
-    if (!(isfinite(cfg->dt_s) && cfg->dt_s > 0.0) || cfg->substeps == 0u || !finite_nonneg(cfg->count_noise)) {
+    if (!(isfinite(cfg->dt_s) && cfg->dt_s > 0.0) || cfg->substeps == 0u || !finite_nonneg(cfg->count_noise) ||
+        !finite_nonneg(cfg->traction_n)) {
         return PLANT_ERR_STEP;
+    }
+    if (cfg->traction_n > 0.0 && !(cfg->J_w33_kg_m2 > 0.0)) {
+        return PLANT_ERR_MASS;
     }
     n.m_kg = cfg->m_G_kg + 4.0 * cfg->m_w_kg;
     n.Iz = cfg->J_Gzz_kg_m2 + 4.0 * cfg->J_w22_kg_m2;
@@ -82,6 +86,10 @@ int plant_init(plant_t *p, const plant_config_t *cfg)
         n.K[i][0] = 1.0 / cfg->R_m;
         n.K[i][1] = -(co / s) / cfg->R_m;
         n.K[i][2] = -(ci / s) / cfg->R_m;
+        n.w[i][0] = s;
+        n.w[i][1] = -co;
+        n.w[i][2] = -ci;
+        n.rs[i] = cfg->R_m * s;
         n.c_m[0] += cfg->m_w_kg * cfg->a_m[i];
         n.c_m[1] += cfg->m_w_kg * cfg->b_m[i];
         n.Iz += cfg->m_w_kg * (cfg->a_m[i] * cfg->a_m[i] + cfg->b_m[i] * cfg->b_m[i]);
@@ -112,6 +120,7 @@ int plant_init(plant_t *p, const plant_config_t *cfg)
     mb[2][2] = n.Iz;
     for (r = 0; r < 3; ++r) {
         for (c = 0; c < 3; ++c) {
+            n.Mr[r][c] = mb[r][c];
             mb[r][c] += cfg->J_w33_kg_m2 * ktk[r][c];
         }
     }
@@ -135,11 +144,18 @@ int plant_set_state(plant_t *p, const double pose[3], const double nu[3], const 
     }
     for (i = 0; i < PLANT_WHEELS; ++i) {
         p->state[6 + i] = phi != NULL ? phi[i] : 0.0;
+        p->state[10 + i] = p->K[i][0] * p->state[3] + p->K[i][1] * p->state[4] + p->K[i][2] * p->state[5];
+        p->slipping[i] = 0;
     }
     return PLANT_OK;
 }
 
 /* ---- dynamics ----------------------------------------------------------------------------- */
+
+static int any_slipping(const plant_t *p)
+{
+    return p->slipping[0] != 0 || p->slipping[1] != 0 || p->slipping[2] != 0 || p->slipping[3] != 0;
+}
 
 int plant_derivative(const plant_t *p, const double y[PLANT_STATES], const double u[PLANT_WHEELS],
                      double dy[PLANT_STATES])
@@ -149,7 +165,11 @@ int plant_derivative(const plant_t *p, const double y[PLANT_STATES], const doubl
     const double w = y[5];
     const double cpsi = cos(y[2]);
     const double spsi = sin(y[2]);
+    const double jw = p->cfg.J_w33_kg_m2;
+    const double fmax = p->cfg.traction_n;
+    double knu[PLANT_WHEELS];
     double rate[PLANT_WHEELS];
+    double torque[PLANT_WHEELS];
     double f[3];
     int i;
     int r;
@@ -160,23 +180,108 @@ int plant_derivative(const plant_t *p, const double y[PLANT_STATES], const doubl
     f[1] = -(p->m_kg * w * vx - w * w * p->c_m[1]);
     f[2] = -(w * (p->c_m[0] * vx + p->c_m[1] * vy));
     for (i = 0; i < PLANT_WHEELS; ++i) {
-        double torque;
-        rate[i] = p->K[i][0] * vx + p->K[i][1] * vy + p->K[i][2] * w;
-        torque = p->cfg.cu_n_m_per_v * u[i] - p->cfg.cv_n_m_s_per_rad * rate[i];
-        for (r = 0; r < 3; ++r) {
-            f[r] += p->K[i][r] * torque;
-        }
+        knu[i] = p->K[i][0] * vx + p->K[i][1] * vy + p->K[i][2] * w;
+        rate[i] = p->slipping[i] != 0 ? y[10 + i] : knu[i];
+        torque[i] = p->cfg.cu_n_m_per_v * u[i] - p->cfg.cv_n_m_s_per_rad * rate[i];
     }
     dy[0] = cpsi * vx - spsi * vy;
     dy[1] = spsi * vx + cpsi * vy;
     dy[2] = w;
-    for (r = 0; r < 3; ++r) {
-        dy[3 + r] = p->Mb_inv[r][0] * f[0] + p->Mb_inv[r][1] * f[1] + p->Mb_inv[r][2] * f[2];
+    if (!any_slipping(p)) {
+        /* every contact sticks: the constrained dynamics, M_b nu_dot = K^T M - h */
+        for (i = 0; i < PLANT_WHEELS; ++i) {
+            for (r = 0; r < 3; ++r) {
+                f[r] += p->K[i][r] * torque[i];
+            }
+        }
+        for (r = 0; r < 3; ++r) {
+            dy[3 + r] = p->Mb_inv[r][0] * f[0] + p->Mb_inv[r][1] * f[1] + p->Mb_inv[r][2] * f[2];
+        }
+    } else {
+        /* (M_r + J_w33 sum_sticking K_j^T K_j) nu_dot = sum_sticking M_j K_j^T + sum_slipping f_i w_i - h */
+        double a[3][3];
+        double inv[3][3];
+        int c;
+        for (r = 0; r < 3; ++r) {
+            for (c = 0; c < 3; ++c) {
+                a[r][c] = p->Mr[r][c];
+            }
+        }
+        for (i = 0; i < PLANT_WHEELS; ++i) {
+            if (p->slipping[i] == 0) {
+                for (r = 0; r < 3; ++r) {
+                    f[r] += p->K[i][r] * torque[i];
+                    for (c = 0; c < 3; ++c) {
+                        a[r][c] += jw * p->K[i][r] * p->K[i][c];
+                    }
+                }
+            } else {
+                for (r = 0; r < 3; ++r) {
+                    f[r] += (double)p->slipping[i] * fmax * p->w[i][r];
+                }
+            }
+        }
+        if (invert3((const double(*)[3])a, inv) != PLANT_OK) {
+            return PLANT_ERR_GEOMETRY;
+        }
+        for (r = 0; r < 3; ++r) {
+            dy[3 + r] = inv[r][0] * f[0] + inv[r][1] * f[1] + inv[r][2] * f[2];
+        }
     }
     for (i = 0; i < PLANT_WHEELS; ++i) {
         dy[6 + i] = rate[i];
+        if (p->slipping[i] == 0) {
+            dy[10 + i] = p->K[i][0] * dy[3] + p->K[i][1] * dy[4] + p->K[i][2] * dy[5];
+        } else {
+            dy[10 + i] = (torque[i] - p->rs[i] * (double)p->slipping[i] * fmax) / jw;
+        }
     }
     return PLANT_OK;
+}
+
+/*
+ * Sticking and slipping for the coming step: a slipping wheel whose slip velocity has changed
+ * sign sticks again; then every sticking wheel whose contact force would exceed the traction
+ * limit slips, with the friction force's sign that of the force it needed. Decided with the
+ * voltages of the step, repeated while the set changes (at most once per wheel).
+ */
+static void update_contacts(plant_t *p, const double u[PLANT_WHEELS])
+{
+    int i;
+    int pass;
+    if (!(p->cfg.traction_n > 0.0)) {
+        return;
+    }
+    for (i = 0; i < PLANT_WHEELS; ++i) {
+        const double knu = p->K[i][0] * p->state[3] + p->K[i][1] * p->state[4] + p->K[i][2] * p->state[5];
+        const double slip = p->rs[i] * (p->state[10 + i] - knu);
+        if (p->slipping[i] != 0 && slip * (double)p->slipping[i] < 0.0) {
+            p->slipping[i] = 0;
+            p->state[10 + i] = knu;
+        }
+    }
+    for (pass = 0; pass < PLANT_WHEELS; ++pass) {
+        double dy[PLANT_STATES];
+        int changed = 0;
+        if (plant_derivative(p, p->state, u, dy) != PLANT_OK) {
+            return;
+        }
+        for (i = 0; i < PLANT_WHEELS; ++i) {
+            if (p->slipping[i] == 0) {
+                const double knu = p->K[i][0] * p->state[3] + p->K[i][1] * p->state[4] + p->K[i][2] * p->state[5];
+                const double torque = p->cfg.cu_n_m_per_v * u[i] - p->cfg.cv_n_m_s_per_rad * knu;
+                const double lambda = (torque - p->cfg.J_w33_kg_m2 * dy[10 + i]) / p->rs[i];
+                if (fabs(lambda) > p->cfg.traction_n) {
+                    p->slipping[i] = lambda > 0.0 ? 1 : -1;
+                    p->state[10 + i] = knu;
+                    changed = 1;
+                }
+            }
+        }
+        if (!changed) {
+            break;
+        }
+    }
 }
 
 int plant_step(plant_t *p, const double volt_v[PLANT_WHEELS])
@@ -201,6 +306,10 @@ int plant_step(plant_t *p, const double volt_v[PLANT_WHEELS])
             p->volt[i] = u[i];
             p->torque[i] = p->cfg.cu_n_m_per_v * u[i] - p->cfg.cv_n_m_s_per_rad * rate[i];
         }
+    }
+    update_contacts(p, u);
+    for (i = 0; i < PLANT_WHEELS; ++i) {
+        p->slip_steps += p->slipping[i] != 0 ? 1u : 0u;
     }
     h = p->cfg.dt_s / (double)p->cfg.substeps;
     for (s = 0u; s < p->cfg.substeps; ++s) {
@@ -273,6 +382,8 @@ void plant_wheel_rates(const plant_t *p, double rate_rad_s[PLANT_WHEELS])
 {
     int i;
     for (i = 0; i < PLANT_WHEELS; ++i) {
-        rate_rad_s[i] = p->K[i][0] * p->state[3] + p->K[i][1] * p->state[4] + p->K[i][2] * p->state[5];
+        rate_rad_s[i] = p->slipping[i] != 0
+                            ? p->state[10 + i]
+                            : p->K[i][0] * p->state[3] + p->K[i][1] * p->state[4] + p->K[i][2] * p->state[5];
     }
 }

@@ -15,7 +15,18 @@
  *    wrapping at 16 or 32 bits as the counter of a timer does;
  *  - integration: classical RK4 at a fixed step dt_s, voltages held over the step (the zero-order
  *    hold of a PWM updated once per control tick), substeps RK4 steps per plant_step.
- * Wheel slip (traction exceeded) is not modelled yet: the contact never slips.
+ *  - wheel slip (traction_n > 0): each wheel's contact transmits along its constrained direction
+ *    w_i = (sin delta_i, -cos delta_i, -c_i) (generalized, body frame) a force of at most
+ *    traction_n (Coulomb friction at a fixed normal load, the same for the four wheels). A
+ *    sticking wheel obeys the constraint phi_dot_i = (K nu)_i and transmits the force
+ *    lambda_i = (M_i - J_w33 phi_ddot_i) / (R sin delta_i) that it needs; when |lambda_i| would
+ *    exceed traction_n, the wheel slips: it becomes a degree of freedom of its own,
+ *    J_w33 phi_ddot_i = M_i - R sin delta_i f_i, and the body receives f_i w_i with
+ *    f_i = traction_n sign(s_i), s_i = R sin delta_i (phi_dot_i - (K nu)_i) the slip velocity.
+ *    A slipping wheel sticks again when its slip velocity changes sign (its rate is then set to
+ *    (K nu)_i). Sticking and slipping are decided once per step, at its start. With every wheel
+ *    sticking these equations are exactly the constrained dynamics above. traction_n = 0: no
+ *    limit (the contact never slips).
  *
  * Contract: no allocation, no global state; one plant_t per robot; functions are reentrant on
  * distinct plants. Returns PLANT_OK or a negative PLANT_ERR_* code; a refused call changes
@@ -34,14 +45,15 @@ enum plant_status {
     PLANT_OK = 0,
     PLANT_ERR_NULL = -1,       /* a pointer argument is NULL */
     PLANT_ERR_GEOMETRY = -2,   /* R <= 0, sin(delta_i) = 0, rank(K) < 3, singular mass matrix */
-    PLANT_ERR_MASS = -3,       /* a mass or inertia negative or not finite, total mass 0 */
+    PLANT_ERR_MASS = -3,       /* a mass or inertia negative or not finite, total mass 0, or
+                                  J_w33 = 0 with a traction limit (a slipping wheel needs inertia) */
     PLANT_ERR_MOTOR = -4,      /* C_u <= 0, C_v < 0 or supply_v <= 0 */
     PLANT_ERR_ENCODER = -5,    /* counts_per_rev or encoder_gear <= 0, counter_bits not 16/32 */
-    PLANT_ERR_STEP = -6,       /* dt_s <= 0 or not finite, substeps 0, noise < 0 */
+    PLANT_ERR_STEP = -6,       /* dt_s <= 0 or not finite, substeps 0, noise or traction < 0 */
     PLANT_ERR_INPUT = -7       /* a voltage is NaN or infinite */
 };
 
-enum { PLANT_WHEELS = 4, PLANT_STATES = 10 };
+enum { PLANT_WHEELS = 4, PLANT_STATES = 14 };
 
 typedef struct plant_config {
     double a_m[PLANT_WHEELS];       /* wheel positions relative to G, body frame */
@@ -61,15 +73,22 @@ typedef struct plant_config {
     uint32_t counter_bits;          /* 16 or 32 */
     double count_noise;             /* standard deviation of the count noise, counts; 0 off */
     uint64_t seed;                  /* noise generator seed */
+    double traction_n;              /* largest contact force per wheel, N; 0: no slip */
     double dt_s;                    /* one plant_step */
     uint32_t substeps;              /* RK4 steps per plant_step, >= 1 */
 } plant_config_t;
 
-/* State vector order: x, y, psi, v_x, v_y, omega, phi_1 .. phi_4. */
+/* State vector order: x, y, psi, v_x, v_y, omega, phi_1 .. phi_4, phi_dot_1 .. phi_dot_4 (the
+ * wheel rates; equal to (K nu)_i while wheel i sticks). */
 typedef struct plant {
     plant_config_t cfg;
     double K[PLANT_WHEELS][3];
     double Mb_inv[3][3];
+    double Mr[3][3];                /* rigid part of the mass matrix (body and wheel masses) */
+    double w[PLANT_WHEELS][3];      /* constrained direction of each contact, generalized */
+    double rs[PLANT_WHEELS];        /* R sin(delta_i) */
+    int slipping[PLANT_WHEELS];     /* 0 sticking, else the sign of the friction force */
+    uint64_t slip_steps;            /* monotonic: wheel-steps spent slipping */
     double m_kg;
     double c_m[2];                  /* first moment of the wheel masses, kg m */
     double Iz;
@@ -97,7 +116,7 @@ int plant_derivative(const plant_t *p, const double y[PLANT_STATES], const doubl
 /* Encoder counters now (wrapped to counter_bits; noise drawn per call when enabled). */
 void plant_counts(plant_t *p, uint32_t counts[PLANT_WHEELS]);
 
-/* Wheel rates K nu, rad/s. */
+/* Wheel rates, rad/s: (K nu)_i while wheel i sticks, its own rate while it slips. */
 void plant_wheel_rates(const plant_t *p, double rate_rad_s[PLANT_WHEELS]);
 
 #ifdef __cplusplus

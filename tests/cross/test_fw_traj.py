@@ -271,3 +271,38 @@ def test_empty_and_null_are_refused():
     assert LIB.mec_traj_load(traj, point(GOOD_START), FFI.NULL, 1, FFI.NULL) == LIB.MEC_ERR_NULL
     assert LIB.mec_traj_segment_check(FFI.NULL, segs, FFI.NULL) == LIB.MEC_ERR_NULL
     assert LIB.mec_traj_segment_check(point(GOOD_START), FFI.NULL, FFI.NULL) == LIB.MEC_ERR_NULL
+
+
+@PROPS
+@given(st.floats(-700.0, 700.0), st.floats(-700.0, 700.0), st.floats(4.0, 12.0),
+       st.lists(st.floats(0.0, 0.999), min_size=10, max_size=30))
+def test_model_trajectory_cut_into_segments_is_reproduced(cx, cy, period, fractions):
+    """A model reference (figure-eight with a swinging heading, mecanum.model.reference) cut
+    into 50 ms segments whose ends are its own states: the core's evaluation between the
+    joints matches the model's smooth trajectory."""
+    from mecanum.model import reference
+
+    traj = reference.figure_eight(4.0, 2.0, period, heading="sinusoid", psi0_rad=100.0,
+                                  psi_amplitude_rad=2.0, center_m=(cx, cy))
+    seg_us = 50_000
+    n = int(round(period * 1e6 / seg_us))
+    t = np.arange(n + 1) * seg_us * 1e-6
+    s = traj(t)
+
+    def wire(i):
+        p, v, a = s.pose[i], s.velocity[i], s.acceleration[i]
+        return [round(x * 1e6) for x in (*p, *v, *a)]
+
+    start = wire(0)
+    segs = [(seg_us, wire(i)) for i in range(1, n + 1)]
+    status, ctraj, _arr, _bad = load(start, segs)
+    assert status == LIB.MEC_OK
+    for f in fractions:
+        t_us = int(f * n * seg_us)
+        got = eval_at(ctraj, t_us)
+        want = traj(np.array(t_us * 1e-6))
+        # Wire rounding (1 um, 1 urad) and the interpolation between joints dominate.
+        assert abs(got["x"] - want.pose[0]) <= 2e-6 and abs(got["y"] - want.pose[1]) <= 2e-6
+        assert abs(wrap(got["psi"] - want.pose[2])) <= 2e-6
+        assert abs(got["vx"] - want.velocity[0]) <= 1e-4 and abs(got["om"] - want.velocity[2]) <= 1e-4
+        assert abs(got["ax"] - want.acceleration[0]) <= 1e-2

@@ -3,8 +3,10 @@
 #
 #   sitl-bin     $(BUILD)/sitl/mecanum-sitl       core + app + protocol + plant, gcc -O2
 #   sitl-plant   $(BUILD)/sitl/libmecplant.so     the plant alone, for cffi (tests/sitl/)
-#   sitl-test    tests/sitl/c/test_app*.c (application state machine in closed loop with the
-#                plant), built and run with gcc -O2, clang -O2 and gcc ASan+UBSan; the SITL
+#   bench-sitl   real-time factor in lockstep on a 60 s figure-eight -> build/bench/sitl.json
+#   sitl-test    firmware/app/ scanned like the core (fw-purity's source rules), then
+#                tests/sitl/c/test_app*.c (application state machine in closed loop with the
+#                plant; the application behind MAVLink), built and run with gcc -O2, clang -O2 and gcc ASan+UBSan; the SITL
 #                program also built with clang, all with the strict warning set FW_WARN
 #
 # Nothing generated is committed: the MAVLink headers come from transport.mk's proto-gen.
@@ -51,16 +53,26 @@ SITL_TFLAGS_gcc := -O2
 SITL_TFLAGS_clang := -O2
 SITL_TFLAGS_asan-ubsan := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all
 
+# Every test links the application, the plant, the MAVLink adapter and the core.
+SITL_TEST_SRCS := $(SITL_APP_SRCS) $(SITL_APP)/mec_app_mav.c $(SITL_SIM_SRCS) $(TR_DIR)/mec_link.c \
+                  $(TR_DIR)/mec_mavlink_status.c $(TR_DIR)/mec_f32.c $(TR_GEN)/can/mecanum_can.c $(FW_SRCS)
 define SITL_TEST_RULES
-$(SITL_OUT)/test/$(1)/%: $(ROOT)/tests/sitl/c/%.c $(SITL_APP_SRCS) $(SITL_SIM_SRCS) $(FW_SRCS) $(SITL_HDRS) $(SITL_DIR)/sitl.mk
+$(SITL_OUT)/test/$(1)/%: $(ROOT)/tests/sitl/c/%.c $(SITL_TEST_SRCS) $(SITL_HDRS) $(TR_C_DEPS) $(SITL_DIR)/sitl.mk
 	@mkdir -p $$(@D)
-	$(SITL_CC_$(1)) $(FW_WARN) $(SITL_TFLAGS_$(1)) $(FW_CORE_DEFS) $(SITL_DEFS) -I$(FW_INC) -I$(SITL_APP) -I$(SITL_SIM) \
-	  $$< $(SITL_APP_SRCS) $(SITL_SIM_SRCS) $(FW_SRCS) -lcmocka -lm -o $$@
+	$(SITL_CC_$(1)) $(FW_WARN) $(SITL_TFLAGS_$(1)) $(FW_CORE_DEFS) $(SITL_DEFS) $(SITL_INC) \
+	  $$< $(SITL_TEST_SRCS) -lcmocka -lm -o $$@
 endef
 $(foreach c,$(SITL_TEST_CFGS),$(eval $(call SITL_TEST_RULES,$(c))))
 SITL_TEST_BINS := $(foreach c,$(SITL_TEST_CFGS),$(patsubst $(ROOT)/tests/sitl/c/%.c,$(SITL_OUT)/test/$(c)/%,$(SITL_TESTS)))
 
-sitl-test: $(SITL_TEST_BINS) $(SITL_OUT)/mecanum-sitl $(SITL_OUT)/clang/mecanum-sitl
+# The application is held to the core's purity rules (no floating point, allocation, volatile
+# or absolute addresses), with the same source scan as fw-purity.
+.PHONY: sitl-app-purity
+sitl-app-purity:
+	@fail=0; $(call FW_SCAN_SRC,$(wildcard $(SITL_APP)/*.[ch])); if [ $$fail -ne 0 ]; then exit 1; fi; \
+	echo "sitl-app-purity: OK ($(words $(wildcard $(SITL_APP)/*.[ch])) files)"
+
+sitl-test: sitl-app-purity $(SITL_TEST_BINS) $(SITL_OUT)/mecanum-sitl $(SITL_OUT)/clang/mecanum-sitl
 	@if [ -z "$(strip $(SITL_TESTS))" ]; then echo "sitl-test: no tests/sitl/c/test_app*.c found"; exit 1; fi
 	@failed=""; for t in $(SITL_TEST_BINS); do echo "== $${t#$(SITL_OUT)/test/}"; "$$t" || failed="$$failed $$t"; done; \
 	if [ -n "$$failed" ]; then echo "sitl-test: FAILED:$$failed"; exit 1; fi
@@ -68,3 +80,11 @@ sitl-test: $(SITL_TEST_BINS) $(SITL_OUT)/mecanum-sitl $(SITL_OUT)/clang/mecanum-
 
 TEST_TARGETS    += sitl-test
 PY_TEST_PREREQS += sitl-bin sitl-plant
+
+# ---- benchmark ------------------------------------------------------------------------------
+.PHONY: bench-sitl
+bench-sitl: sitl-bin
+	@mkdir -p $(BUILD)/bench
+	$(PY) -m mecanum.sitl.bench --period 60 --out $(BUILD)/bench/sitl.json
+
+BENCH_TARGETS += bench-sitl

@@ -232,13 +232,16 @@ int32_t mec_hal_serial_write(const uint8_t *data, uint32_t len)
     }
     if (g_client >= 0) {
         size_t off = 0u;
+        uint32_t waits = 0u;
         while (off < len) {
             const ssize_t n = send(g_client, data + off, len - off, MSG_NOSIGNAL);
             if (n > 0) {
                 off += (size_t)n;
-            } else if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR)) {
-                /* A slow reader: wait for the socket rather than corrupt a frame. */
+            } else if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) && waits < 20000u) {
+                /* A slow reader: wait for the socket rather than corrupt a frame; a reader that
+                 * takes nothing for 2 s is gone and is disconnected. */
                 usleep(100);
+                ++waits;
             } else {
                 (void)close(g_client);
                 g_client = -1;

@@ -4,16 +4,19 @@
  * MAVLink on TCP and UDP as a robot is reached over its serial link.
  *
  *   mecanum-sitl [--tcp PORT] [--udp PORT] [--speedup X | --lockstep] [--duration S]
- *                [--sysid N] [--noise COUNTS] [--seed N]
+ *                [--sysid N] [--noise COUNTS] [--seed N] [--traction N]
  *
  *   --tcp PORT    listen on tcp:127.0.0.1:PORT (default 5760; 0: no TCP)
  *   --udp PORT    listen on udp:127.0.0.1:PORT and answer the last sender (default: no UDP)
  *   --speedup X   simulated seconds per wall-clock second (default 1: real time)
- *   --lockstep    as fast as the machine allows (speedup unlimited); each tick steps the plant
- *                 once, so a run with the same inputs at the same ticks is bit-for-bit the same
+ *   --lockstep    while a trajectory runs, as fast as the machine allows; otherwise real time
+ *                 (so the host's upload and watchdog timing hold). Each tick steps the plant once
+ *                 and a run receives nothing it did not ask for, so the same trajectory started
+ *                 from rest gives bit-for-bit the same run
  *   --duration S  exit after S simulated seconds (default: run until SIGINT/SIGTERM)
  *   --sysid N     MAVLink system id (default 1; component 1)
  *   --noise C     standard deviation of the encoder count noise (default 0), --seed N its seed
+ *   --traction F  largest contact force per wheel, N (default 0: the wheels never slip)
  * On exit it prints one line: "sitl: ticks <n> sim_s <t> wall_s <w> rtf <sim/wall>".
  */
 #define _POSIX_C_SOURCE 200809L
@@ -33,7 +36,7 @@
 #error "MEC_FW_VERSION_MAJOR, _MINOR, _PATCH and MEC_BUILD_HASH are set by the build"
 #endif
 
-enum { UPLOAD_CAP = 2049, UPLOAD_WORDS = (UPLOAD_CAP + 31) / 32 };
+enum { UPLOAD_CAP = 2049, UPLOAD_WORDS = (UPLOAD_CAP + 31) / 32, POLL_UNPACED = 10 };
 
 static mec_traj_segment_t g_buf0[UPLOAD_CAP];
 static mec_traj_segment_t g_buf1[UPLOAD_CAP];
@@ -103,7 +106,7 @@ static int usage(const char *why, const char *arg)
 {
     fprintf(stderr, "mecanum-sitl: %s%s%s\n", why, arg != NULL ? ": " : "", arg != NULL ? arg : "");
     fprintf(stderr, "usage: mecanum-sitl [--tcp PORT] [--udp PORT] [--speedup X | --lockstep] "
-                    "[--duration S] [--sysid N] [--noise COUNTS] [--seed N]\n");
+                    "[--duration S] [--sysid N] [--noise COUNTS] [--seed N] [--traction N]\n");
     return 2;
 }
 
@@ -121,7 +124,11 @@ int main(int argc, char **argv)
     double speedup = 1.0;
     double duration_s = 0.0;
     double noise = 0.0;
+    double traction = 0.0;
     double t0;
+    double pace_wall0 = 0.0;
+    uint64_t pace_sim0 = 0u;
+    int paced = 0;
     uint64_t ticks = 0u;
     uint64_t max_ticks;
     int i;
@@ -150,6 +157,7 @@ int main(int argc, char **argv)
         } else if (strcmp(a, "--duration") == 0 && parse_d(next, &duration_s) == 0) {
         } else if (strcmp(a, "--sysid") == 0 && parse_u(next, 255u, &sysid) == 0 && sysid >= 1u) {
         } else if (strcmp(a, "--noise") == 0 && parse_d(next, &noise) == 0) {
+        } else if (strcmp(a, "--traction") == 0 && parse_d(next, &traction) == 0) {
         } else if (strcmp(a, "--seed") == 0 && parse_u(next, 0xFFFFFFFFul, &seed) == 0) {
         } else {
             return usage("bad option or value", a);
@@ -163,6 +171,7 @@ int main(int argc, char **argv)
     plant_config_from_params(&params, &pc);
     pc.count_noise = noise;
     pc.seed = (uint64_t)seed;
+    pc.traction_n = traction;
     if (plant_init(&g_plant, &pc) != PLANT_OK) {
         fprintf(stderr, "mecanum-sitl: the plant refused the robot parameters\n");
         return 1;
@@ -200,7 +209,11 @@ int main(int argc, char **argv)
         mec_ctl_output_t out;
         int32_t duty[MEC_WHEELS];
         int armed;
-        sitl_hal_poll_io();
+        /* Unpaced, the sockets are polled every POLL_UNPACED ticks: the system calls would
+         * otherwise cost more than the tick and the plant together. */
+        if (paced || ticks % POLL_UNPACED == 0u) {
+            sitl_hal_poll_io();
+        }
         while ((n = mec_hal_serial_read(buf, (uint32_t)sizeof buf)) > 0) {
             int32_t k;
             for (k = 0; k < n; ++k) {
@@ -225,15 +238,28 @@ int main(int argc, char **argv)
         sitl_hal_advance();
         mec_app_mav_after_tick(&g_mav);
         ++ticks;
-        if (speedup > 0.0) {
-            const double due = t0 + (double)mec_hal_time_us() * 1e-6 / speedup;
-            const double ahead = due - wall_s();
-            if (ahead > 0.0) {
-                struct timespec ts;
-                ts.tv_sec = (time_t)ahead;
-                ts.tv_nsec = (long)((ahead - (double)ts.tv_sec) * 1e9);
-                (void)nanosleep(&ts, NULL);
+        {
+            /* Lockstep runs a trajectory unpaced and everything else in real time, so that the
+             * host's sessions (upload timeouts, the teleop watchdog) keep their wall-clock
+             * meaning while the run itself goes as fast as the machine allows. */
+            const int pace = speedup > 0.0 || g_app.mode != MEC_APP_RUNNING;
+            if (pace) {
+                double due;
+                double ahead;
+                if (!paced) {
+                    pace_wall0 = wall_s();
+                    pace_sim0 = mec_hal_time_us();
+                }
+                due = pace_wall0 + (double)(mec_hal_time_us() - pace_sim0) * 1e-6 / (speedup > 0.0 ? speedup : 1.0);
+                ahead = due - wall_s();
+                if (ahead > 0.0) {
+                    struct timespec ts;
+                    ts.tv_sec = (time_t)ahead;
+                    ts.tv_nsec = (long)((ahead - (double)ts.tv_sec) * 1e9);
+                    (void)nanosleep(&ts, NULL);
+                }
             }
+            paced = pace;
         }
     }
     {

@@ -27,7 +27,8 @@ enum mec_board_const {
     MEC_BOARD_PORTS = 9,           /* GPIO A .. I */
     MEC_BOARD_TIMERS = 14,         /* TIM1 .. TIM14; 0 means none */
     MEC_BOARD_ID_ROBOT = 1,        /* image header board ids (stable) */
-    MEC_BOARD_ID_QEMU = 2
+    MEC_BOARD_ID_QEMU = 2,
+    MEC_BOARD_RAM_FLASH_MAX = 256  /* bytes per sector of the RAM flash (MEC_BOARD_FLASH_RAM) */
 };
 
 /* Codes of mec_board_validate and the computations, -870 .. -899 (stable). */
@@ -42,7 +43,7 @@ enum mec_board_error {
     MEC_ERR_BOARD_PWM = -877,       /* PWM rate gives under 256 steps or over the counter width */
     MEC_ERR_BOARD_USART = -878,     /* USART not 1, 2, 3 or 6, or baud rate error above 2 % */
     MEC_ERR_BOARD_CAN = -879,       /* no exact bit timing for the bit rate, or node id 0 / > 127 */
-    MEC_ERR_BOARD_FLASH = -880,     /* storage sectors not two distinct 16 KiB sectors 1 .. 3 */
+    MEC_ERR_BOARD_FLASH = -880,     /* sectors not 1 and 2, or RAM flash not 64 .. 256 B in words */
     MEC_ERR_BOARD_WATCHDOG = -881   /* timeout outside 10 .. 30000 ms, or below the erase time */
 };
 

@@ -402,7 +402,7 @@ int32_t mec_board_validate(const mec_board_t *b)
             return MEC_ERR_BOARD_FLASH;
         }
     } else if (b->flash == MEC_BOARD_FLASH_RAM) {
-        if (b->ram_flash_bytes < 256u || b->ram_flash_bytes > 4096u || b->ram_flash_bytes % 4u != 0u) {
+        if (b->ram_flash_bytes < 64u || b->ram_flash_bytes > MEC_BOARD_RAM_FLASH_MAX || b->ram_flash_bytes % 4u != 0u) {
             return MEC_ERR_BOARD_FLASH;
         }
     } else {

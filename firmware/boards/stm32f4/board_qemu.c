@@ -45,6 +45,6 @@ const mec_board_t mec_board = {
     .can_rx = NOPIN,
     .flash = MEC_BOARD_FLASH_RAM,
     .flash_sector = { 1u, 2u },
-    .ram_flash_bytes = 1024u,
+    .ram_flash_bytes = 256u,
     .watchdog_ms = 1500u,
 };

@@ -423,7 +423,7 @@ uint64_t mec_hal_time_us(void)
 
 // ---- serial ---------------------------------------------------------------------------------
 
-enum { RX_BYTES = 512, TX_BYTES = 1024 };
+enum { RX_BYTES = 512, TX_BYTES = 512 };
 static uint8_t rx_buf[RX_BYTES];
 static uint8_t tx_buf[TX_BYTES];
 static volatile uint32_t rx_head; /* interrupt variant: written by the ISR */
@@ -713,7 +713,7 @@ int32_t mec_hal_can_receive(mec_hal_can_frame_t *frame)
 
 // ---- flash for the parameter storage ---------------------------------------------------------
 
-enum { SECTOR_BYTES = 16384, RAM_FLASH_MAX = 512, ERASE_MAX_MS = 500 };
+enum { SECTOR_BYTES = 16384, RAM_FLASH_MAX = MEC_BOARD_RAM_FLASH_MAX, ERASE_MAX_MS = 500 };
 /* The RAM flash of boards without a flash controller: kept over resets like the real thing. */
 __attribute__((section(".noinit"))) static uint8_t ram_flash[MEC_HAL_FLASH_SECTORS][RAM_FLASH_MAX];
 

@@ -19,16 +19,21 @@ void mec_alloc_torques(const mec_geom_t *geom, const mec_body_vel_t *nu, const m
     /* -h = -(omega z x v) = (omega v_y, -omega v_x) in Q20 m/s^2 and -omega^2 in Q14 (rad/s)^2,
      * so that every term is a multiply-accumulate (ff_cen is Q30, so its term is Q44 too) */
     const int32_t nhx = mec_ctl_rshr32_sat(mec_ctl_mul64(w, nu->vy_q24_m_s), 28u);
-    const int32_t nhy = mec_neg_sat_s32(mec_ctl_rshr32_sat(mec_ctl_mul64(w, nu->vx_q24_m_s), 28u));
+    const int32_t nhy = mec_ctl_rshr32_sat(-mec_ctl_mul64(w, nu->vx_q24_m_s), 28u); /* |w v_x| < 2^62 */
     const int32_t nw2 = -mec_ctl_rshr32_sat(mec_ctl_mul64(w, w), 34u); /* w^2 / 2^34 < 2^28 */
-    const int32_t ax = acc->ax_q20_m_s2;
-    const int32_t ay = acc->ay_q20_m_s2;
-    const int32_t al = acc->alpha_q20_rad_s2;
+    /* the six multipliers in one array, so that each wheel is a plain chain of SMLALs */
+    int32_t x[6];
     int i;
+    x[0] = acc->ax_q20_m_s2;
+    x[1] = acc->ay_q20_m_s2;
+    x[2] = acc->alpha_q20_rad_s2;
+    x[3] = nhx;
+    x[4] = nhy;
+    x[5] = nw2;
     for (i = 0; i < MEC_WHEELS; ++i) {
-        const int64_t s = mec_ctl_mul64(geom->ff_acc_q24[i][0], ax) + mec_ctl_mul64(geom->ff_acc_q24[i][1], ay) +
-                          mec_ctl_mul64(geom->ff_acc_q24[i][2], al) + mec_ctl_mul64(geom->ff_cor_q24[i][0], nhx) +
-                          mec_ctl_mul64(geom->ff_cor_q24[i][1], nhy) + mec_ctl_mul64(geom->ff_cen_q30[i], nw2);
+        const int64_t s = mec_ctl_mul64(geom->ff_acc_q24[i][0], x[0]) + mec_ctl_mul64(geom->ff_acc_q24[i][1], x[1]) +
+                          mec_ctl_mul64(geom->ff_acc_q24[i][2], x[2]) + mec_ctl_mul64(geom->ff_cor_q24[i][0], x[3]) +
+                          mec_ctl_mul64(geom->ff_cor_q24[i][1], x[4]) + mec_ctl_mul64(geom->ff_cen_q30[i], x[5]);
         torque_q20[i] = mec_ctl_rshr32_sat(s, 24u);
     }
 }

@@ -212,7 +212,7 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
             const int32_t e = mec_ctl_clamp_bits(out->rate_ref_q16[i], 30u) - out->rate_meas_q16[i];
             const int32_t p = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->kp_q24, e), 24u), 29u);
             err[i] = e;
-            unsat[i] = p + mec_ctl_rshr32((int64_t)ctl->integ_q24[i], 8u) + mec_ctl_clamp_bits(out->volt_ff_q16[i], 29u);
+            unsat[i] = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + mec_ctl_clamp_bits(out->volt_ff_q16[i], 29u);
             out->volt_q16[i] = unsat[i];
         }
         /* 7: saturation */

@@ -23,21 +23,38 @@
 
 #include "mecanum/mec_fix.h"
 
-/* The exact product from four 16x16 multiplies (the ARMv6-M form; tested on every host). */
+/* floor(x / 2^16) of an int32_t without a signed shift (x + 2^31 is in [0, 2^32)). */
+static inline int32_t mec_ctl_asr16(int32_t x)
+{
+    return (int32_t)(((uint32_t)x + 0x80000000u) >> 16) - 32768;
+}
+
+/*
+ * The exact product from four 16x16 multiplies (the ARMv6-M form; tested on every host, and
+ * used by the sanitizer build, MEC_FIX_FORCE_16X16_MUL, for every product of the tick).
+ * a = ah 2^16 + al with ah signed and al in [0, 2^16): a b = ah bh 2^32 + (m1 + m2) 2^16 + al bl,
+ * every partial product fits 32 bits, and the two words are formed separately with explicit
+ * carries, so that the compiler for a core without a long multiply keeps 32-bit registers.
+ */
 static inline int64_t mec_ctl_mul64_parts(int32_t a, int32_t b)
 {
-    /* a = ah 2^16 + al with ah signed, al in [0, 2^16): the three cross terms fit int32/uint32 */
-    const int32_t ah = mec_asr_s32(a, 16u);
-    const int32_t bh = mec_asr_s32(b, 16u);
+    const int32_t ah = mec_ctl_asr16(a);
+    const int32_t bh = mec_ctl_asr16(b);
     const uint32_t al = (uint32_t)a & 0xFFFFu;
     const uint32_t bl = (uint32_t)b & 0xFFFFu;
-    const int64_t mid = (int64_t)(ah * (int32_t)bl) + (int64_t)((int32_t)al * bh);
-    return (int64_t)(ah * bh) * 4294967296 + mid * 65536 + (int64_t)(al * bl);
+    const uint32_t ll = al * bl;
+    const int32_t m1 = ah * (int32_t)bl; /* |m1| <= 2^15 (2^16 - 1) < 2^31 */
+    const int32_t m2 = (int32_t)al * bh;
+    const uint32_t lo1 = ll + ((uint32_t)m1 << 16);
+    const uint32_t lo = lo1 + ((uint32_t)m2 << 16);
+    const uint32_t hi = (uint32_t)(ah * bh) + (uint32_t)mec_ctl_asr16(m1) + (uint32_t)mec_ctl_asr16(m2) +
+                        ((lo1 < ll) ? 1u : 0u) + ((lo < lo1) ? 1u : 0u);
+    return mec_s64_from_u64(((uint64_t)hi << 32) | lo);
 }
 
 static inline int64_t mec_ctl_mul64(int32_t a, int32_t b)
 {
-#if defined(__ARM_ARCH_6M__)
+#if defined(__ARM_ARCH_6M__) || defined(MEC_FIX_FORCE_16X16_MUL)
     return mec_ctl_mul64_parts(a, b);
 #else
     return (int64_t)a * (int64_t)b;
@@ -67,15 +84,30 @@ static inline int32_t mec_ctl_rshr32(int64_t x, uint32_t n)
  */
 static inline int32_t mec_ctl_rshr32_sat(int64_t x, uint32_t n)
 {
+    /* the bits are chosen as uint32_t and converted once, so that the compiler keeps a single
+     * 32-bit value (a select of int32_t constants is otherwise widened to 64 bits when the
+     * result feeds a 64-bit product) */
     if (n < 32u) {
         const uint64_t y = (uint64_t)x + ((uint64_t)1u << (n - 1u));
         const uint32_t hi = (uint32_t)(y >> 32);
         const uint32_t top = hi >> (n - 1u);
+        uint32_t r = (uint32_t)(y >> n);
         if ((top != 0u) && (top != (0xFFFFFFFFu >> (n - 1u)))) {
-            return ((hi >> 31) != 0u) ? INT32_MIN : INT32_MAX;
+            r = 0x7FFFFFFFu + (hi >> 31); /* INT32_MAX, or INT32_MIN when negative */
         }
+        return mec_s32_from_u32(r);
     }
     return mec_ctl_rshr32(x, n);
+}
+
+/*
+ * round(x / 2^n) of an int32_t, n in [1, 31], in 32-bit arithmetic: floor(x / 2^n) is
+ * (x + 2^31) / 2^n - 2^(31-n) with x + 2^31 in [0, 2^32), plus the bit below the cut.
+ */
+static inline int32_t mec_ctl_rshr_s32(int32_t x, uint32_t n)
+{
+    const uint32_t u = (((uint32_t)x + 0x80000000u) >> n) - (0x80000000u >> n) + (((uint32_t)x >> (n - 1u)) & 1u);
+    return mec_s32_from_u32(u);
 }
 
 /* x saturated to int32_t, from the two words (no 64-bit compare). */
@@ -93,8 +125,12 @@ static inline int32_t mec_ctl_sat32(int64_t x)
 /* x clamped to [-2^b, 2^b - 1], b in [1, 30] (one SSAT on Cortex-M3/M4). */
 static inline int32_t mec_ctl_clamp_bits(int32_t x, uint32_t b)
 {
+    /* in range  <=>  x + 2^b in [0, 2^(b+1)), one unsigned compare on the common path */
     const int32_t hi = (int32_t)((1u << b) - 1u);
-    return (x > hi) ? hi : (x < -hi - 1) ? (-hi - 1) : x;
+    if ((uint32_t)x + (1u << b) > (2u << b) - 1u) {
+        return (x < 0) ? (-hi - 1) : hi;
+    }
+    return x;
 }
 
 /* a * b / 2^n rounded, result known to fit int32_t. */

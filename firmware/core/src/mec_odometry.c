@@ -14,6 +14,8 @@
 
 #include <stddef.h>
 
+#include "mec_ctl_fast.h"
+
 /* ---- 128-bit helpers (configuration time only) ---------------------------------------- */
 
 typedef struct mec_odom_u128 {
@@ -244,7 +246,17 @@ static inline int64_t mec_odom_dot_q_minus32(const mec_odom_gain_row_t *row,
     int64_t hi;
     int64_t lo;
     mec_odom_dot(row, d, small, &hi, &lo);
-    return hi + mec_rshr_s64(lo, 32u);
+    return hi + mec_ctl_rshr32(lo, 32u); /* |lo| <= 2^57: the rounded quotient fits */
+}
+
+/*
+ * round(x / 2^30) for |x| < 2^62, as mec_rshr_s64 but without its sign branch: the offset 2^63
+ * makes the shifted value non-negative, and 2^33 = 2^63 / 2^30 is taken off again.
+ */
+static inline int64_t mec_odom_rshr30_s64(int64_t x)
+{
+    const uint64_t u = (uint64_t)x + ((uint64_t)1u << 29) + ((uint64_t)1u << 63);
+    return (int64_t)(u >> 30) - ((int64_t)1 << 33);
 }
 
 /* 1/6 and 1/20 in Q32 for sin(u)/u = 1 - u^2/6 (1 - u^2/20) + O(u^6/5040). */
@@ -332,19 +344,19 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
 
     if (odom->integration == (int32_t)MEC_ODOM_EXACT) {
         /* u = dpsi / 2 = dturn * pi (rad); |u| <= pi / 8 by the step limit */
-        const int32_t turns_q32 = (int32_t)mec_rshr_s64(dturn, 32u);
-        const int32_t u_q30 = (int32_t)mec_rshr_s64(mec_mul_s32_u32_s64(turns_q32, MEC_ODOM_PI_4_Q32), 32u);
-        const int32_t u2_q30 = (int32_t)mec_rshr_s64(mec_mul_s32_s64(u_q30, u_q30), 30u);
-        const int32_t b_q30 = MEC_UNIT_ONE - (int32_t)mec_rshr_s64(mec_mul_s32_s64(u2_q30, MEC_ODOM_INV20_Q32), 32u);
-        const int32_t a_q30 = (int32_t)mec_rshr_s64(mec_mul_s32_s64(u2_q30, MEC_ODOM_INV6_Q32), 32u);
-        const int32_t sinc_q30 = MEC_UNIT_ONE - (int32_t)mec_rshr_s64(mec_mul_s32_s64(a_q30, b_q30), 30u);
+        const int32_t turns_q32 = mec_ctl_rshr32(dturn, 32u);
+        const int32_t u_q30 = mec_ctl_rshr32(mec_mul_s32_u32_s64(turns_q32, MEC_ODOM_PI_4_Q32), 32u);
+        const int32_t u2_q30 = mec_ctl_mulr(u_q30, u_q30, 30u);
+        const int32_t b_q30 = MEC_UNIT_ONE - mec_ctl_mulr(u2_q30, MEC_ODOM_INV20_Q32, 32u);
+        const int32_t a_q30 = mec_ctl_mulr(u2_q30, MEC_ODOM_INV6_Q32, 32u);
+        const int32_t sinc_q30 = MEC_UNIT_ONE - mec_ctl_mulr(a_q30, b_q30, 30u);
         /* sinc <= 1, so the scaled displacements still fit int32_t */
-        dxb32 = (int32_t)mec_rshr_s64(mec_mul_s32_s64(dxb32, sinc_q30), 30u);
-        dyb32 = (int32_t)mec_rshr_s64(mec_mul_s32_s64(dyb32, sinc_q30), 30u);
+        dxb32 = mec_ctl_mulr(dxb32, sinc_q30, 30u);
+        dyb32 = mec_ctl_mulr(dyb32, sinc_q30, 30u);
     }
     /* |dxb|, |dyb| < 2^31 and |s|, |c| <= 2^30: every product and sum fits in 63 bits */
-    dx = mec_rshr_s64(mec_mul_s32_s64(dxb32, c) - mec_mul_s32_s64(dyb32, s), 30u);
-    dy = mec_rshr_s64(mec_mul_s32_s64(dxb32, s) + mec_mul_s32_s64(dyb32, c), 30u);
+    dx = mec_odom_rshr30_s64(mec_ctl_mul64(dxb32, c) - mec_ctl_mul64(dyb32, s));
+    dy = mec_odom_rshr30_s64(mec_ctl_mul64(dxb32, s) + mec_ctl_mul64(dyb32, c));
 
     odom->pose.x_q32_m = mec_add_sat_s64(odom->pose.x_q32_m, dx);
     odom->pose.y_q32_m = mec_add_sat_s64(odom->pose.y_q32_m, dy);
@@ -353,8 +365,8 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
     odom->step_q32_m[1] = dy;
 
     /* v = d_body / period: Q32 m times Q16 1/s gives Q48, to Q24 m/s (before the arc factor) */
-    odom->vel_q24[0] = mec_sat_s32(mec_rshr_s64(mec_mul_s32_s64(vx_q32, odom->inv_period_q16), 24u));
-    odom->vel_q24[1] = mec_sat_s32(mec_rshr_s64(mec_mul_s32_s64(vy_q32, odom->inv_period_q16), 24u));
+    odom->vel_q24[0] = mec_ctl_rshr32_sat(mec_ctl_mul64(vx_q32, odom->inv_period_q16), 24u);
+    odom->vel_q24[1] = mec_ctl_rshr32_sat(mec_ctl_mul64(vy_q32, odom->inv_period_q16), 24u);
     /* omega = dturn 2 pi / period: with dturn = h 2^32 + l (Q64 turns, |h| <= 2^29) and W in
      * Q15 rad/s per turn, omega_q24 = (h W + (l W) / 2^32) / 2^23, rounded once */
     {
@@ -362,11 +374,11 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
         const uint32_t l = (uint32_t)((uint64_t)dturn & 0xFFFFFFFFu);
         const int32_t w = odom->two_pi_inv_period_q15;
         const int64_t acc =
-            mec_mul_s32_s64(h, w) + (int64_t)(mec_mul_u32_u64(l, (uint32_t)w) >> 32);
-        odom->vel_q24[2] = mec_sat_s32(mec_rshr_s64(acc, 23u));
+            mec_ctl_mul64(h, w) + (int64_t)(mec_mul_u32_u64(l, (uint32_t)w) >> 32);
+        odom->vel_q24[2] = mec_ctl_rshr32_sat(acc, 23u);
     }
     /* slip: Q48 to Q16 */
-    odom->slip_q16_rad_s = mec_sat_s32(mec_odom_dot_q_minus32(&odom->slip, d, small));
+    odom->slip_q16_rad_s = mec_ctl_sat32(mec_odom_dot_q_minus32(&odom->slip, d, small));
     return MEC_OK;
 }
 

@@ -419,7 +419,8 @@ static int32_t horner4(const int32_t *e, int32_t v)
 /* round(x / 2^n), n in [0, 31] */
 static int32_t rshr_var(int32_t x, uint32_t n)
 {
-    return (n == 0u) ? x : mec_ctl_rshr32((int64_t)x, n);
+    /* in 32 bits (mec_ctl_rshr_s32): no 64-bit variable shift */
+    return (n == 0u) ? x : mec_ctl_rshr_s32(x, n);
 }
 
 void mec_traj_eval(const mec_traj_t *traj, mec_traj_ref_t *ref)

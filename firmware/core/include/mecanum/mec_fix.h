@@ -205,10 +205,10 @@ int32_t mec_bangle_to_rad_q29(mec_bangle_t angle);
  * sin and cos of a binary angle, in Q1.30, with |error| <= 1e-8 over the whole circle
  * (the exhaustive sweep in tests/firmware/test_trig.c measures it; see docs/firmware-core.md).
  * Exact at multiples of 90 deg (sin 0 = 0, sin 90 deg = 2^30, cos 180 deg = -2^30).
- * Method: the quadrant is taken from the top two bits (exact), the rest from a 257-entry
- * quarter-wave table and a third-order Taylor step. Output range [-2^30, 2^30].
- * Cost: eight 32x32->64 multiplies, no division, no loop; 80 instructions executed on
- * Cortex-M3/M4, 536 on Cortex-M0+ (64-bit multiplies through libgcc); table 1028 bytes of flash.
+ * Method: the quadrant is taken from the top two bits (exact), the rest from a 1025-entry
+ * quarter-wave table and a second-order Taylor step. Output range [-2^30, 2^30].
+ * Cost: five 32x32->64 multiplies, no division, no loop; about 46 instructions executed on
+ * Cortex-M3/M4, 296 on Cortex-M0+; table 4100 bytes of flash.
  * Cannot fail; may be called from an interrupt (reentrant, no state).
  * mec_sincos writes both results; either pointer may not be NULL.
  */

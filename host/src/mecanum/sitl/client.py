@@ -1,0 +1,119 @@
+"""A host's MAVLink connection to a robot (SITL or real) through pymavlink and the dialect."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from pymavlink import mavutil
+
+from mecanum.link.mavlink import MavlinkCodec, dialect
+
+__all__ = ["MavClient"]
+
+
+class MavClient:
+    """pymavlink connection (any of its address forms: ``tcp:HOST:PORT``, ``udpout:HOST:PORT``,
+    a serial device) speaking the mecanum dialect, as system 255 / component 190.
+
+    ``send(name, fields)`` encodes with ``MavlinkCodec`` (values checked against the definitions;
+    the target ids are filled in); ``recv(types, timeout_s)`` returns the next message of one of
+    the given types as (name, fields), or None after timeout_s.
+    """
+
+    def __init__(self, address: str, target_system: int = 1, target_component: int = 1) -> None:
+        if not isinstance(address, str) or not address:
+            raise ValueError(f"address must be a pymavlink connection string, got {address!r}")
+        self.conn = mavutil.mavlink_connection(address, source_system=255, source_component=190)
+        self.conn.mav = dialect().MAVLink(self.conn, srcSystem=255, srcComponent=190)
+        self.conn.mav.robust_parsing = True
+        # pymavlink would otherwise replace the parser by its default dialect's on the first
+        # MAVLink 2 byte it sees.
+        self.conn.first_byte = False
+        self.codec = MavlinkCodec(255, 190)
+        self.target = {"target_system": target_system, "target_component": target_component}
+
+    def send(self, name: str, fields: dict[str, Any] | None = None) -> None:
+        f = dict(fields or {})
+        from mecanum.link.mavlink import message_fields
+
+        for k in ("target_system", "target_component"):
+            if k in {n for n, _, _ in message_fields(name)} and k not in f:
+                f[k] = self.target[k]
+        self.conn.write(self.codec.encode(name, f))
+
+    def param_set(self, name: str, value: int) -> None:
+        """Standard PARAM_SET of an int32 parameter (carried as the nearest float, as MAVProxy
+        and QGroundControl send it)."""
+        if not isinstance(name, str) or not 1 <= len(name) <= 16:
+            raise ValueError(f"name must be a parameter name of 1 .. 16 characters, got {name!r}")
+        self.conn.mav.param_set_send(self.target["target_system"], self.target["target_component"],
+                                     name.encode(), float(value), 6)  # MAV_PARAM_TYPE_INT32
+
+    def recv(self, types: str | list[str] | None = None, timeout_s: float = 1.0) -> tuple[str, dict] | None:
+        want = [types] if isinstance(types, str) else types
+        deadline = time.monotonic() + timeout_s
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return None
+            m = self.conn.recv_match(type=want, blocking=True, timeout=min(left, 0.2))
+            if m is None or m.get_type() == "BAD_DATA":
+                continue
+            d = m.to_dict()
+            d.pop("mavpackettype", None)
+            return m.get_type(), d
+
+    def command(self, cmd: int, traj_id: int = 0, timeout_s: float = 2.0) -> dict:
+        """Sends MEC_COMMAND and returns its MEC_COMMAND_ACK's fields (TimeoutError if none)."""
+        self.send("MEC_COMMAND", {"command": cmd, "traj_id": traj_id})
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            r = self.recv("MEC_COMMAND_ACK", deadline - time.monotonic())
+            if r is not None and r[1]["command"] == cmd:
+                return r[1]
+        raise TimeoutError(f"no MEC_COMMAND_ACK for command {cmd} within {timeout_s} s")
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+def trajectory_records(trajectory, segment_s: float) -> list[dict[str, int]]:
+    """The upload records of a reference trajectory (mecanum.model.reference.Trajectory): the
+    start state, then one segment per segment_s whose end state is the trajectory's state there,
+    in wire units (the core's quintic segments then match position, velocity and acceleration
+    at every joint)."""
+    import numpy as np
+
+    if not segment_s > 0:
+        raise ValueError(f"segment_s must be > 0, got {segment_s!r}")
+    n = max(1, int(round(trajectory.duration_s / segment_s)))
+    t = np.linspace(0.0, trajectory.duration_s, n + 1)
+    s = trajectory(t)
+    dur = [0] + [int(round((t[i + 1] - t[i]) * 1e6)) for i in range(n)]
+    out = []
+    for i in range(n + 1):
+        p, v, a = s.pose[i], s.velocity[i], s.acceleration[i]
+        out.append(dict(duration_us=dur[i], x_um=int(round(p[0] * 1e6)), y_um=int(round(p[1] * 1e6)),
+                        psi_urad=int(round(p[2] * 1e6)), vx_um_s=int(round(v[0] * 1e6)),
+                        vy_um_s=int(round(v[1] * 1e6)), omega_urad_s=int(round(v[2] * 1e6)),
+                        ax_um_s2=int(round(a[0] * 1e6)), ay_um_s2=int(round(a[1] * 1e6)),
+                        alpha_urad_s2=int(round(a[2] * 1e6))))
+    return out
+
+
+def upload(client: MavClient, traj_id: int, recs: list[dict[str, int]], reply_timeout_s: float = 0.3,
+           window: int = 64):
+    """Uploads recs with the host upload session (mecanum.link.upload.HostUpload) over client;
+    returns its UploadOutcome, raises UploadError when the robot rejects it."""
+    from mecanum.link.upload import HostUpload
+
+    up = HostUpload(traj_id, recs, window=window, **client.target)
+    for name, fields in up.start():
+        client.send(name, fields)
+    while not up.done:
+        r = client.recv(["MEC_TRAJ_ACK", "MEC_TRAJ_RESULT"], reply_timeout_s)
+        msgs = up.on_timeout() if r is None else up.on_message(*r)
+        for name, fields in msgs:
+            client.send(name, fields)
+    return up.raise_for_outcome()

@@ -1,0 +1,229 @@
+/*
+ * test_app_mav.c - the application behind MAVLink (firmware/app/mec_app_mav.c): commands and
+ * their acknowledgements, refusals, the application's parameters in the standard protocol, and
+ * the telemetry schedule as it appears on the link.
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include "mec_app_mav.h"
+#include "mec_f32.h"
+#include "mecanum/mec_params.h"
+
+enum { CAP = 8, WORDS = 1, MAX_OUT = 4096 };
+
+static mec_app_t app;
+static mec_upload_t upload;
+static mec_traj_segment_t buf0[CAP];
+static mec_traj_segment_t buf1[CAP];
+static uint32_t bits[WORDS];
+static mec_app_mav_t mav;
+static mavlink_message_t sent[MAX_OUT];
+static uint32_t n_sent;
+
+static void capture(void *ctx, const mavlink_message_t *m)
+{
+    (void)ctx;
+    if (n_sent < (uint32_t)MAX_OUT) {
+        sent[n_sent] = *m;
+    }
+    n_sent++;
+}
+
+static uint32_t count_of(uint32_t msgid)
+{
+    uint32_t i;
+    uint32_t n = 0u;
+    for (i = 0u; i < n_sent && i < (uint32_t)MAX_OUT; ++i) {
+        n += sent[i].msgid == msgid ? 1u : 0u;
+    }
+    return n;
+}
+
+static const mavlink_message_t *last_of(uint32_t msgid)
+{
+    uint32_t i = n_sent < (uint32_t)MAX_OUT ? n_sent : (uint32_t)MAX_OUT;
+    while (i > 0u) {
+        --i;
+        if (sent[i].msgid == msgid) {
+            return &sent[i];
+        }
+    }
+    return NULL;
+}
+
+static int setup(void **state)
+{
+    const mec_upload_config_t cfg = {2000u, 4u, NULL, NULL};
+    const mec_pose_t pose = {0, 0, 0u};
+    const uint32_t counts[MEC_WHEELS] = {0u, 0u, 0u, 0u};
+    const mec_link_identity_t id = {1u, 2u, 3u, 0x1122334455667788ull};
+    mec_robot_params_t params;
+    (void)state;
+    mec_param_defaults(&params);
+    assert_int_equal(mec_upload_init(&upload, &cfg, buf0, buf1, CAP, bits, WORDS), MEC_OK);
+    assert_int_equal(mec_app_init(&app, &params, &pose, counts, &upload), MEC_OK);
+    assert_int_equal(mec_app_mav_init(&mav, &app, &id, 1u, 1u, (uint8_t)MAVLINK_COMM_1, capture, NULL), MEC_OK);
+    n_sent = 0u;
+    return 0;
+}
+
+static void command(uint8_t sys, uint8_t cmd)
+{
+    mavlink_message_t in;
+    (void)mavlink_msg_mec_command_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, sys, 1u, cmd, 0u);
+    mec_app_mav_receive(&mav, &in);
+}
+
+static void test_init_refuses_null(void **state)
+{
+    const mec_link_identity_t id = {0u, 0u, 0u, 0u};
+    (void)state;
+    assert_int_equal(mec_app_mav_init(NULL, &app, &id, 1u, 1u, 0u, capture, NULL), MEC_ERR_NULL);
+    assert_int_equal(mec_app_mav_init(&mav, &app, &id, 1u, 1u, 0u, NULL, NULL), MEC_ERR_NULL);
+}
+
+static void test_commands_are_acknowledged(void **state)
+{
+    mavlink_mec_command_ack_t ack;
+    (void)state;
+    command(1u, (uint8_t)MEC_CMD_START);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), 1u);
+    mavlink_msg_mec_command_ack_decode(last_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), &ack);
+    assert_int_equal(ack.command, MEC_CMD_START);
+    assert_int_equal(ack.error, MEC_ERROR_STATE);
+    assert_int_equal(ack.mode, MEC_MODE_DISARMED);
+    command(1u, (uint8_t)MEC_CMD_ARM);
+    mavlink_msg_mec_command_ack_decode(last_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), &ack);
+    assert_int_equal(ack.error, 0);
+    assert_int_equal(ack.mode, MEC_MODE_IDLE);
+    /* addressed to another robot: ignored, no answer */
+    command(2u, (uint8_t)MEC_CMD_ESTOP);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), 2u);
+    assert_int_equal(app.mode, MEC_APP_IDLE);
+    /* an unknown command value */
+    command(1u, 42u);
+    mavlink_msg_mec_command_ack_decode(last_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), &ack);
+    assert_int_equal(ack.error, MEC_ERROR_ARG);
+    /* IDENTIFY goes to the transport adapter: identity and build id */
+    command(1u, (uint8_t)MEC_CMD_IDENTIFY);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_IDENTITY), 1u);
+    assert_int_equal(mavlink_msg_mec_build_id_get_build_hash(last_of(MAVLINK_MSG_ID_MEC_BUILD_ID)),
+                     0x1122334455667788ull);
+}
+
+static void test_refused_teleop_gets_an_event(void **state)
+{
+    mavlink_message_t in;
+    mavlink_mec_event_t ev;
+    (void)state;
+    (void)mavlink_msg_mec_teleop_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, 1u, 1u, 100, 0, 0);
+    mec_app_mav_receive(&mav, &in);   /* disarmed */
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_EVENT), 1u);
+    mavlink_msg_mec_event_decode(last_of(MAVLINK_MSG_ID_MEC_EVENT), &ev);
+    assert_int_equal(ev.kind, MEC_EVENT_KIND_REFUSED);
+    assert_int_equal(ev.error, MEC_ERROR_STATE);
+    assert_int_equal(ev.value, MAVLINK_MSG_ID_MEC_TELEOP);
+    command(1u, (uint8_t)MEC_CMD_ARM);
+    mec_app_mav_receive(&mav, &in);
+    assert_int_equal(app.mode, MEC_APP_TELEOP);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_EVENT), 1u);
+}
+
+static void test_application_parameters_by_name(void **state)
+{
+    mavlink_message_t in;
+    mavlink_param_value_t v;
+    mavlink_mec_event_t ev;
+    mavlink_mec_param_value_t mv;
+    mavlink_param_set_t ps;
+    uint32_t bits_300 = mec_f32_from_i32(300);
+    int32_t got = 0;
+    (void)state;
+    memset(&ps, 0, sizeof ps);
+    ps.target_system = 1u;
+    ps.target_component = 1u;
+    memcpy(ps.param_id, "WDG_TIMEOUT_MS", 14u);
+    memcpy(&ps.param_value, &bits_300, sizeof bits_300);
+    ps.param_type = (uint8_t)MAV_PARAM_TYPE_INT32;
+    (void)mavlink_msg_param_set_encode_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, &ps);
+    mec_app_mav_receive(&mav, &in);
+    assert_int_equal(mec_app_param_get(&app, MEC_APP_P_WDG_TIMEOUT_MS, &got), MEC_OK);
+    assert_int_equal(got, 300);
+    mavlink_msg_param_value_decode(last_of(MAVLINK_MSG_ID_PARAM_VALUE), &v);
+    assert_int_equal(v.param_index, MEC_PARAM_COUNT + MEC_APP_P_WDG_TIMEOUT_MS);
+    assert_int_equal(v.param_count, MEC_PARAM_COUNT + MEC_APP_PARAM_COUNT);
+    assert_int_equal(v.param_type, MAV_PARAM_TYPE_INT32);
+    /* a value with the wrong type: refused with its reason, unchanged */
+    ps.param_type = (uint8_t)MAV_PARAM_TYPE_REAL32;
+    (void)mavlink_msg_param_set_encode_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, &ps);
+    mec_app_mav_receive(&mav, &in);
+    mavlink_msg_mec_event_decode(last_of(MAVLINK_MSG_ID_MEC_EVENT), &ev);
+    assert_int_equal(ev.error, MEC_ERROR_PARAM_TYPE);
+    assert_int_equal(ev.value, MEC_PARAM_COUNT + MEC_APP_P_WDG_TIMEOUT_MS);
+    /* by index: out of range, then an index beyond both tables */
+    (void)mavlink_msg_mec_param_set_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, 1u, 1u,
+                                              (uint16_t)(MEC_PARAM_COUNT + MEC_APP_P_WDG_ACTION), 7);
+    mec_app_mav_receive(&mav, &in);
+    mavlink_msg_mec_param_value_decode(last_of(MAVLINK_MSG_ID_MEC_PARAM_VALUE), &mv);
+    assert_int_equal(mv.error, MEC_ERROR_PARAM_RANGE);
+    assert_int_equal(mv.value, MEC_APP_WDG_STOP);
+    (void)mavlink_msg_mec_param_get_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, 1u, 1u,
+                                              (uint16_t)(MEC_PARAM_COUNT + MEC_APP_PARAM_COUNT));
+    mec_app_mav_receive(&mav, &in);
+    mavlink_msg_mec_param_value_decode(last_of(MAVLINK_MSG_ID_MEC_PARAM_VALUE), &mv);
+    assert_int_equal(mv.error, MEC_ERROR_PARAM_INDEX);
+}
+
+/* Messages of a group at rate hz over ticks 1 .. ms: due at 0, 1/hz, 2/hz, ... */
+static uint32_t expected(uint32_t group, uint32_t ms)
+{
+    const uint32_t hz = (uint32_t)mec_app_param_table[MEC_APP_P_TLM_HB_HZ + group].default_value;
+    return hz == 0u ? 0u : ms / (1000u / hz) + 1u;
+}
+
+static void test_telemetry_rates_on_the_link(void **state)
+{
+    const uint32_t counts[MEC_WHEELS] = {0u, 0u, 0u, 0u};
+    mec_ctl_output_t out;
+    uint32_t i;
+    (void)state;
+    /* the default rates, 999 ticks of 1 ms */
+    for (i = 0u; i < 999u; ++i) {
+        (void)mec_app_tick(&app, counts, &out);
+        mec_app_mav_after_tick(&mav);
+    }
+    assert_true(expected(MEC_APP_TLM_HEARTBEAT, 999u) > 0u);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_HEARTBEAT), expected(MEC_APP_TLM_HEARTBEAT, 999u));
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_STATUS), expected(MEC_APP_TLM_HEARTBEAT, 999u));
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_POSE), expected(MEC_APP_TLM_POSE, 999u));
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_HEADING_VEL), expected(MEC_APP_TLM_POSE, 999u));
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_WHEEL_STATE), 4u * expected(MEC_APP_TLM_WHEELS, 999u));
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_WHEEL_COUNT), 4u * expected(MEC_APP_TLM_WHEELS, 999u));
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_SLIP), expected(MEC_APP_TLM_WHEELS, 999u));
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_TRAJ_PROGRESS), expected(MEC_APP_TLM_TRAJ, 999u));
+    assert_int_equal(mavlink_msg_heartbeat_get_custom_mode(last_of(MAVLINK_MSG_ID_HEARTBEAT)), MEC_MODE_DISARMED);
+    command(1u, (uint8_t)MEC_CMD_ESTOP);
+    (void)mec_app_tick(&app, counts, &out);
+    mec_app_mav_after_tick(&mav);
+    /* the fault event goes out after the tick that follows it */
+    assert_int_equal(mavlink_msg_mec_event_get_kind(last_of(MAVLINK_MSG_ID_MEC_EVENT)), MEC_EVENT_KIND_FAULT_SET);
+    assert_int_equal(mavlink_msg_mec_event_get_flag(last_of(MAVLINK_MSG_ID_MEC_EVENT)), MEC_FAULT_ESTOP);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_setup(test_init_refuses_null, setup),
+        cmocka_unit_test_setup(test_commands_are_acknowledged, setup),
+        cmocka_unit_test_setup(test_refused_teleop_gets_an_event, setup),
+        cmocka_unit_test_setup(test_application_parameters_by_name, setup),
+        cmocka_unit_test_setup(test_telemetry_rates_on_the_link, setup),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,225 @@
+"""The C plant (firmware/sim/plant.c, shared build) against the Python reference model."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import cffi
+import numpy as np
+import pytest
+
+from mecanum.model.dynamics import forward_dynamics_body
+from mecanum.model.kinematics import body_to_world
+from mecanum.model.motor import wheel_torque
+from mecanum.model.simulate import rk4
+from mecanum.model.testing import random_robot
+
+ROOT = Path(__file__).resolve().parents[2]
+HEADER = ROOT / "firmware" / "sim" / "plant.h"
+LIB = ROOT / "build" / "sitl" / "libmecplant.so"
+
+
+def _cdef() -> str:
+    """The declarations of plant.h itself (comments, preprocessor lines and the C++ guard
+    removed), so that the test cannot drift from the header."""
+    text = HEADER.read_text()
+    text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+    text = re.sub(r"#ifdef __cplusplus.*?#endif", "", text, flags=re.S)
+    return "\n".join(line for line in text.splitlines() if not line.lstrip().startswith("#"))
+
+
+@pytest.fixture(scope="module")
+def plant():
+    assert LIB.is_file(), f"{LIB} is missing: build it with 'make sitl-plant'"
+    ffi = cffi.FFI()
+    ffi.cdef(_cdef())
+    return ffi, ffi.dlopen(str(LIB))
+
+
+def _config(ffi, robot, dt_s=1e-3, cpr=2048.0, bits=16, noise=0.0, seed=1):
+    c = ffi.new("plant_config_t *")
+    for i in range(4):
+        c.a_m[i], c.b_m[i], c.delta_rad[i] = robot.a_m[i], robot.b_m[i], robot.delta_rad[i]
+    c.R_m = robot.R_m
+    c.m_G_kg, c.m_w_kg = robot.m_G_kg, robot.m_w_kg
+    c.J_Gzz_kg_m2, c.J_w22_kg_m2, c.J_w33_kg_m2 = robot.J_Gzz_kg_m2, robot.J_w22_kg_m2, robot.J_w33_kg_m2
+    c.cu_n_m_per_v, c.cv_n_m_s_per_rad = robot.cu_n_m_per_v, robot.cv_n_m_s_per_rad
+    c.supply_v = robot.supply_voltage_limit_v
+    c.counts_per_rev, c.encoder_gear, c.counter_bits = cpr, 1.0, bits
+    c.count_noise, c.seed = noise, seed
+    c.dt_s, c.substeps = dt_s, 1
+    return c
+
+
+def _new(ffi, lib, cfg):
+    p = ffi.new("plant_t *")
+    assert lib.plant_init(p, cfg) == lib.PLANT_OK
+    return p
+
+
+@pytest.mark.parametrize("seed", [3, 17])
+def test_agrees_with_reference_model_over_10_s(plant, seed):
+    ffi, lib = plant
+    rng = np.random.default_rng(seed)
+    robot = random_robot(rng)
+    dt = 1e-3
+    p = _new(ffi, lib, _config(ffi, robot, dt))
+    supply = robot.supply_voltage_limit_v
+    amp = rng.uniform(0.3, 1.3, 4) * supply   # above 1: the supply limit clamps part of the time
+    freq = rng.uniform(0.1, 1.0, 4)
+    phase = rng.uniform(0, 2 * np.pi, 4)
+    K, cu, cv = robot.K, robot.cu_n_m_per_v, robot.cv_n_m_s_per_rad
+
+    def f(u):
+        def rhs(_t, y):
+            nu = y[3:6]
+            torque = wheel_torque(cu, cv, u, K @ nu)
+            return np.concatenate([body_to_world(y[2], nu), forward_dynamics_body(robot, nu, torque), K @ nu])
+        return rhs
+
+    y = np.zeros(10)
+    volt = ffi.new("double[4]")
+    worst = 0.0
+    for k in range(10000):
+        u = amp * np.sin(2 * np.pi * freq * k * dt + phase)
+        for i in range(4):
+            volt[i] = u[i]
+        assert lib.plant_step(p, volt) == lib.PLANT_OK
+        y = rk4(f(np.clip(u, -supply, supply)), [k * dt, (k + 1) * dt], y)[-1]
+        c_state = np.array([p.state[i] for i in range(10)])
+        worst = max(worst, float(np.max(np.abs(c_state - y) / np.maximum(1.0, np.abs(y)))))
+    assert np.max(np.abs(y[3:6])) > 0.05, "the run must actually move"
+    assert worst <= 1e-9, worst
+
+
+def test_encoder_counts_wrap_and_gearing(plant):
+    ffi, lib = plant
+    robot = random_robot(np.random.default_rng(5))
+    for bits, gear in ((16, 1.0), (32, 3.5)):
+        cfg = _config(ffi, robot, cpr=1000.0, bits=bits)
+        cfg.encoder_gear = gear
+        p = _new(ffi, lib, cfg)
+        # a quarter of a count away from every boundary, so rounding cannot decide
+        phi = [2 * math.pi * t / (1000.0 * gear) for t in (70123.25, -0.75, 1e9 + 0.25, -65500.5)]
+        assert lib.plant_set_state(p, ffi.NULL, ffi.NULL, phi) == lib.PLANT_OK
+        counts = ffi.new("uint32_t[4]")
+        lib.plant_counts(p, counts)
+        for i in range(4):
+            expected = math.floor(phi[i] * 1000.0 * gear / (2 * math.pi)) % (1 << bits)
+            assert counts[i] == expected
+
+
+def test_count_noise_is_seeded(plant):
+    ffi, lib = plant
+    robot = random_robot(np.random.default_rng(6))
+    draws = []
+    for seed in (11, 11, 12):
+        p = _new(ffi, lib, _config(ffi, robot, bits=32, noise=2.0, seed=seed))
+        lib.plant_set_state(p, ffi.NULL, ffi.NULL, [2 * math.pi * 10.0] * 4)  # 20480 counts exactly
+        counts = ffi.new("uint32_t[4]")
+        seq = []
+        for _ in range(500):
+            lib.plant_counts(p, counts)
+            seq.extend(int(counts[i]) - 20480 for i in range(4))
+        draws.append(np.array(seq))
+    assert np.array_equal(draws[0], draws[1])
+    assert not np.array_equal(draws[0], draws[2])
+    assert abs(draws[0].mean()) < 0.3 and 1.7 < draws[0].std() < 2.3
+
+
+def test_refusals(plant):
+    ffi, lib = plant
+    robot = random_robot(np.random.default_rng(8))
+    p = ffi.new("plant_t *")
+    assert lib.plant_init(ffi.NULL, _config(ffi, robot)) == lib.PLANT_ERR_NULL
+    cases = [
+        ("R_m", 0.0, lib.PLANT_ERR_GEOMETRY),
+        ("m_G_kg", -1.0, lib.PLANT_ERR_MASS),
+        ("J_w33_kg_m2", float("nan"), lib.PLANT_ERR_MASS),
+        ("cu_n_m_per_v", 0.0, lib.PLANT_ERR_MOTOR),
+        ("supply_v", 0.0, lib.PLANT_ERR_MOTOR),
+        ("counts_per_rev", 0.0, lib.PLANT_ERR_ENCODER),
+        ("counter_bits", 24, lib.PLANT_ERR_ENCODER),
+        ("dt_s", 0.0, lib.PLANT_ERR_STEP),
+        ("substeps", 0, lib.PLANT_ERR_STEP),
+        ("count_noise", -1.0, lib.PLANT_ERR_STEP),
+    ]
+    for field, value, code in cases:
+        cfg = _config(ffi, robot)
+        setattr(cfg, field, value)
+        assert lib.plant_init(p, cfg) == code, field
+    cfg = _config(ffi, robot)
+    for i in range(4):
+        cfg.delta_rad[i] = math.radians(45.0)   # equal roller angles: rank(K) < 3
+    assert lib.plant_init(p, cfg) == lib.PLANT_ERR_GEOMETRY
+    cfg = _config(ffi, robot)
+    cfg.delta_rad[2] = 0.0                      # roller parallel to the wheel's motion
+    assert lib.plant_init(p, cfg) == lib.PLANT_ERR_GEOMETRY
+    p = _new(ffi, lib, _config(ffi, robot))
+    before = [p.state[i] for i in range(10)]
+    assert lib.plant_step(p, [1.0, float("nan"), 0.0, 0.0]) == lib.PLANT_ERR_INPUT
+    assert lib.plant_step(p, [1.0, float("inf"), 0.0, 0.0]) == lib.PLANT_ERR_INPUT
+    assert [p.state[i] for i in range(10)] == before and p.steps == 0
+
+
+def test_traction_limit_never_reached_changes_nothing(plant):
+    ffi, lib = plant
+    robot = random_robot(np.random.default_rng(21))
+    free = _new(ffi, lib, _config(ffi, robot))
+    cfg = _config(ffi, robot)
+    cfg.traction_n = 1e9
+    held = _new(ffi, lib, cfg)
+    for k in range(2000):
+        u = [robot.supply_voltage_limit_v * math.sin(0.003 * k + i) for i in range(4)]
+        lib.plant_step(free, u)
+        lib.plant_step(held, u)
+    assert [free.state[i] for i in range(14)] == [held.state[i] for i in range(14)]
+    assert held.slip_steps == 0
+
+
+def test_slipping_wheels_transmit_the_traction_limit(plant):
+    """Symmetric robot (c = 0), all four wheels driven forward at full voltage from rest with a
+    traction limit far below the stall force: every wheel slips, and the body accelerates at
+    exactly 4 F |sin delta| / m (the friction force of each contact along its roller
+    constraint), straight ahead; the wheels spin up faster than the body explains."""
+    ffi, lib = plant
+    robot = random_robot(np.random.default_rng(4), symmetric=True)
+    supply = robot.supply_voltage_limit_v
+    stall_force = robot.cu_n_m_per_v * supply / (robot.R_m * math.sin(math.radians(45)))
+    cfg = _config(ffi, robot)
+    cfg.traction_n = 0.05 * stall_force
+    p = _new(ffi, lib, cfg)
+    steps = 200
+    for _ in range(steps):
+        assert lib.plant_step(p, [supply] * 4) == lib.PLANT_OK
+    # the friction force's sign along w_i = (sin delta_i, ...) is that of sin delta_i: forward
+    assert [p.slipping[i] for i in range(4)] == [int(np.sign(math.sin(d))) for d in robot.delta_rad]
+    assert p.slip_steps == 4 * steps
+    m = robot.m_G_kg + 4 * robot.m_w_kg
+    expected_vx = 4 * cfg.traction_n * math.sin(math.radians(45)) / m * steps * cfg.dt_s
+    assert abs(p.state[3] - expected_vx) <= 1e-9 * max(1.0, expected_vx)
+    assert abs(p.state[4]) < 1e-12 and abs(p.state[5]) < 1e-12
+    rates = ffi.new("double[4]")
+    lib.plant_wheel_rates(p, rates)
+    assert all(rates[i] > 2 * p.state[3] / robot.R_m for i in range(4))
+    # voltage off: the wheels slow down until they roll with the body again, then stick
+    for _ in range(3000):
+        lib.plant_step(p, [0.0] * 4)
+    assert all(p.slipping[i] == 0 for i in range(4))
+    lib.plant_wheel_rates(p, rates)
+    knu = [sum(robot.K[i][j] * p.state[3 + j] for j in range(3)) for i in range(4)]
+    assert max(abs(rates[i] - knu[i]) for i in range(4)) < 1e-12
+
+
+def test_traction_needs_wheel_inertia(plant):
+    ffi, lib = plant
+    robot = random_robot(np.random.default_rng(9))
+    cfg = _config(ffi, robot)
+    cfg.traction_n = 5.0
+    cfg.J_w33_kg_m2 = 0.0
+    assert lib.plant_init(ffi.new("plant_t *"), cfg) == lib.PLANT_ERR_MASS
+    cfg = _config(ffi, robot)
+    cfg.traction_n = -1.0
+    assert lib.plant_init(ffi.new("plant_t *"), cfg) == lib.PLANT_ERR_STEP
