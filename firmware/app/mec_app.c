@@ -125,20 +125,25 @@ static void raise_fault(mec_app_t *app, uint32_t flag, int32_t value)
 
 /* The reference state the next tick would apply, in wire units; with the controller idle, the
  * odometry pose at rest. */
+static void ref_to_point(const mec_traj_ref_t *r, mec_traj_point_t *p)
+{
+    p->x_um = clamp64(q_to_units(r->x_q32_m, 32u, 1000000));
+    p->y_um = clamp64(q_to_units(r->y_q32_m, 32u, 1000000));
+    p->psi_urad = bangle_to_urad(r->psi);
+    p->vx_um_s = clamp64(q_to_units(r->vx_q24_m_s, 24u, 1000000));
+    p->vy_um_s = clamp64(q_to_units(r->vy_q24_m_s, 24u, 1000000));
+    p->omega_urad_s = clamp64(q_to_units(r->omega_q24_rad_s, 24u, 1000000));
+    p->ax_um_s2 = clamp64(q_to_units(r->ax_q20_m_s2, 20u, 1000000));
+    p->ay_um_s2 = clamp64(q_to_units(r->ay_q20_m_s2, 20u, 1000000));
+    p->alpha_urad_s2 = clamp64(q_to_units(r->alpha_q20_rad_s2, 20u, 1000000));
+}
+
 static void current_state(const mec_app_t *app, mec_traj_point_t *p)
 {
     if (app->ctl.mode == (int32_t)MEC_CTL_RUN) {
         mec_traj_ref_t r;
         mec_traj_eval(&app->ctl.traj, &r);
-        p->x_um = clamp64(q_to_units(r.x_q32_m, 32u, 1000000));
-        p->y_um = clamp64(q_to_units(r.y_q32_m, 32u, 1000000));
-        p->psi_urad = bangle_to_urad(r.psi);
-        p->vx_um_s = clamp64(q_to_units(r.vx_q24_m_s, 24u, 1000000));
-        p->vy_um_s = clamp64(q_to_units(r.vy_q24_m_s, 24u, 1000000));
-        p->omega_urad_s = clamp64(q_to_units(r.omega_q24_rad_s, 24u, 1000000));
-        p->ax_um_s2 = clamp64(q_to_units(r.ax_q20_m_s2, 20u, 1000000));
-        p->ay_um_s2 = clamp64(q_to_units(r.ay_q20_m_s2, 20u, 1000000));
-        p->alpha_urad_s2 = clamp64(q_to_units(r.alpha_q20_rad_s2, 20u, 1000000));
+        ref_to_point(&r, p);
     } else {
         const mec_pose_t *pose = &app->ctl.odom.pose;
         memset(p, 0, sizeof *p);
@@ -303,10 +308,74 @@ static mec_status_t plan_teleop(mec_app_t *app, const int32_t cmd[3])
     return load_synth(app, slot, 2u);
 }
 
+/*
+ * RESUME: a segment from the current reference state (at rest after the pause's stop) to the
+ * paused trajectory's own state at time t' = t_pause + T_stop / 2 + T_join / 2, with
+ * T_join = T_stop: the stop covered about v T_stop / 2 beyond the pause point and the ramp back
+ * to speed covers v T_join / 2, so the joint lands where the trajectory would be. At t' the
+ * tick switches back to the trajectory itself (mec_app_tick), continuous in position, velocity
+ * and acceleration. A trajectory that would end within the join is joined at its end.
+ */
+static mec_status_t plan_rejoin(mec_app_t *app)
+{
+    const uint32_t slot = app->synth_slot ^ 1u;
+    uint64_t total_us = 0u;
+    uint64_t join_us = app->pause_stop_us < STOP_MIN_US ? STOP_MIN_US : app->pause_stop_us;
+    uint64_t target_us = app->pause_time_us + app->pause_stop_us / 2u + join_us / 2u;
+    uint32_t bad = 0u;
+    uint32_t i;
+    mec_traj_ref_t r;
+    mec_status_t st;
+    st = mec_traj_load(&app->resume_traj, &app->paused_first, app->paused_segs, app->paused_count, &bad);
+    if (st != MEC_OK) {
+        return st;
+    }
+    for (i = 0u; i < app->paused_count; ++i) {
+        total_us += app->paused_segs[i].duration_us;
+    }
+    if (target_us > total_us) {
+        target_us = total_us;
+    }
+    mec_traj_seek(&app->resume_traj, target_us);
+    mec_traj_eval(&app->resume_traj, &r);
+    current_state(app, &app->synth_start[slot]);
+    ref_to_point(&r, &app->synth[slot][0].end);
+    /* the join starts from the wrapped heading of the stop; end on the same turn */
+    {
+        const int32_t d = bangle_to_urad((mec_bangle_t)(urad_to_bangle(app->synth[slot][0].end.psi_urad) -
+                                                        urad_to_bangle(app->synth_start[slot].psi_urad)));
+        app->synth[slot][0].end.psi_urad = app->synth_start[slot].psi_urad + d;
+    }
+    app->synth[slot][0].duration_us = (uint32_t)join_us;
+    st = load_synth(app, slot, 1u);
+    if (st != MEC_OK) {
+        return st;
+    }
+    app->rejoin = 1u;
+    app->rejoin_time_us = target_us;
+    app->rejoin_dur_us = (uint32_t)join_us;
+    return MEC_OK;
+}
+
+/* The end of the join: the trajectory itself from t', before this tick evaluates. */
+static void finish_rejoin(mec_app_t *app)
+{
+    uint32_t bad = 0u;
+    app->rejoin = 0u;
+    if (mec_control_start(&app->ctl, &app->paused_first, app->paused_segs, app->paused_count, &bad) == MEC_OK) {
+        mec_traj_seek(&app->ctl.traj, app->rejoin_time_us);
+    } else {
+        /* cannot happen: the same segments were loaded at START; stop rather than guess */
+        (void)plan_stop(app);
+        app->mode = MEC_APP_STOPPING;
+    }
+}
+
 /* ---- modes -------------------------------------------------------------------------------- */
 
 static void release_active(mec_app_t *app)
 {
+    app->rejoin = 0u;
     if (app->active_id != 0u && app->upload != NULL) {
         (void)mec_upload_release(app->upload, app->active_id);
     }
@@ -408,14 +477,21 @@ mec_status_t mec_app_command(mec_app_t *app, int32_t cmd, uint16_t traj_id)
         if (app->mode != MEC_APP_RUNNING) {
             return MEC_ERR_STATE;
         }
-        {
+        if (app->rejoin != 0u) {
+            /* paused again on the way back: the trajectory and its pause time are kept */
+            st = plan_stop(app);
+            if (st != MEC_OK) {
+                return st;
+            }
+            app->rejoin = 0u;
+        } else {
+            /* The uploaded buffer stays ACTIVE (taken) while paused; its pointers are kept for
+             * RESUME. */
             const uint64_t t = app->ctl.traj.time_us;
-            /* The uploaded buffer stays ACTIVE (taken) while paused, so RESUME reloads it from
-             * the pointers kept here and seeks to the time of the pause. */
             const mec_traj_segment_t *segs = app->ctl.traj.segs;
             const uint32_t count = app->ctl.traj.count;
             const mec_traj_point_t first = app->ctl.traj.first;
-            st = plan_hold(app);
+            st = plan_stop(app);
             if (st != MEC_OK) {
                 return st;
             }
@@ -424,19 +500,16 @@ mec_status_t mec_app_command(mec_app_t *app, int32_t cmd, uint16_t traj_id)
             app->paused_segs = segs;
             app->paused_count = count;
         }
+        app->pause_stop_us = app->synth[app->synth_slot][0].duration_us;
         app->mode = MEC_APP_PAUSED;
         return MEC_OK;
     case MEC_APP_CMD_RESUME:
         if (app->mode != MEC_APP_PAUSED) {
             return MEC_ERR_STATE;
         }
-        {
-            uint32_t bad = 0u;
-            st = mec_control_start(&app->ctl, &app->paused_first, app->paused_segs, app->paused_count, &bad);
-            if (st != MEC_OK) {
-                return st;
-            }
-            mec_traj_seek(&app->ctl.traj, app->pause_time_us);
+        st = plan_rejoin(app);
+        if (st != MEC_OK) {
+            return st;
         }
         app->mode = MEC_APP_RUNNING;
         return MEC_OK;
@@ -455,6 +528,7 @@ mec_status_t mec_app_command(mec_app_t *app, int32_t cmd, uint16_t traj_id)
         if (st != MEC_OK) {
             return st;
         }
+        app->rejoin = 0u;
         app->mode = MEC_APP_STOPPING;
         return MEC_OK;
     case MEC_APP_CMD_ESTOP:
@@ -551,6 +625,9 @@ mec_status_t mec_app_tick(mec_app_t *app, const uint32_t counts[MEC_WHEELS], mec
         /* Commands still arrive but slowly: extend the cruise from where it is. */
         (void)plan_teleop(app, app->teleop_cmd);
     }
+    if (app->mode == MEC_APP_RUNNING && app->rejoin != 0u && app->ctl.traj.time_us >= app->rejoin_dur_us) {
+        finish_rejoin(app);
+    }
     memcpy(in.enc_counts, counts, sizeof in.enc_counts);
     memcpy(app->counts, counts, sizeof app->counts);
     st = mec_control_tick(&app->ctl, &in, out);
@@ -611,6 +688,37 @@ mec_status_t mec_app_tick(mec_app_t *app, const uint32_t counts[MEC_WHEELS], mec
 }
 
 /* ---- time, telemetry, parameters ----------------------------------------------------------- */
+
+uint32_t mec_app_progress(const mec_app_t *app, uint64_t *time_us, uint16_t *segment)
+{
+    uint64_t t;
+    uint64_t end = 0u;
+    uint32_t i;
+    if (app == NULL || time_us == NULL || segment == NULL ||
+        (app->mode != MEC_APP_RUNNING && app->mode != MEC_APP_PAUSED)) {
+        return 0u;
+    }
+    if (app->mode == MEC_APP_PAUSED) {
+        t = app->pause_time_us;
+    } else if (app->rejoin != 0u) {
+        const uint64_t left = app->rejoin_dur_us > app->ctl.traj.time_us ? app->rejoin_dur_us - app->ctl.traj.time_us : 0u;
+        t = app->rejoin_time_us > left ? app->rejoin_time_us - left : 0u;
+    } else {
+        *time_us = app->ctl.traj.time_us;
+        *segment = (uint16_t)(app->ctl.traj.index < app->ctl.traj.count ? app->ctl.traj.index + 1u : app->ctl.traj.count);
+        return 1u;
+    }
+    /* paused or joining: the segment of the paused trajectory at that time */
+    for (i = 0u; i < app->paused_count; ++i) {
+        end += app->paused_segs[i].duration_us;
+        if (t < end) {
+            break;
+        }
+    }
+    *time_us = t;
+    *segment = (uint16_t)(i < app->paused_count ? i + 1u : app->paused_count);
+    return 1u;
+}
 
 uint64_t mec_app_now_us(const mec_app_t *app)
 {

@@ -14,8 +14,10 @@
  *             DISARM -> DISARMED.
  *   RUNNING   following a verified trajectory taken from the upload session. PAUSE -> PAUSED,
  *             STOP -> STOPPING, end of the trajectory -> IDLE (the trajectory is released).
- *   PAUSED    the reference holds the trajectory's position at the moment of the pause with zero
- *             velocity; the trajectory stays taken. RESUME -> RUNNING from the time it paused;
+ *   PAUSED    a controlled stop from the reference state of the moment (as STOP), the trajectory
+ *             kept taken. RESUME -> RUNNING: a join segment brings the robot from rest back onto
+ *             the trajectory at the place and speed it would have had (mec_app.c: plan_rejoin),
+ *             and the trajectory continues from there; the reference stays C2 throughout.
  *             STOP -> STOPPING.
  *   STOPPING  a controlled deceleration from the current reference state to a standstill at the
  *             parameters STOP_DECEL_MM_S2 / STOP_DECEL_MRAD_S2 (see mec_app_plan_stop below);
@@ -172,6 +174,11 @@ typedef struct mec_app {
     mec_traj_point_t paused_first;     /* the paused trajectory, to reload at RESUME */
     const mec_traj_segment_t *paused_segs;
     uint32_t paused_count;
+    uint32_t pause_stop_us;            /* duration of the pause's stop */
+    uint32_t rejoin;                   /* 1 while a RESUME's join segment runs */
+    uint64_t rejoin_time_us;           /* trajectory time the join ends at */
+    uint32_t rejoin_dur_us;
+    mec_traj_t resume_traj;            /* the paused trajectory, evaluated to plan the join */
     uint32_t synth_slot;               /* which synthetic buffer the controller uses */
     mec_traj_point_t synth_start[2];
     mec_traj_segment_t synth[2][MEC_APP_SYNTH_SEGS];
@@ -225,6 +232,11 @@ mec_status_t mec_app_tick(mec_app_t *app, const uint32_t counts[MEC_WHEELS], mec
 /* Application time, microseconds and milliseconds (wraps at 2^32 ms). Cannot fail. */
 uint64_t mec_app_now_us(const mec_app_t *app);
 uint32_t mec_app_now_ms(const mec_app_t *app);
+
+/* Progress of the uploaded trajectory (RUNNING or PAUSED, also while stopping for a pause or
+ * joining after a resume): its time since start and its active segment, 1 .. N. Returns 1, or
+ * 0 in the other modes (outputs untouched). O(segments) while paused or joining, else O(1). */
+uint32_t mec_app_progress(const mec_app_t *app, uint64_t *time_us, uint16_t *segment);
 
 /* Mask of telemetry groups due at the last tick (each at its rate); call once after each tick,
  * it advances the schedule. Cannot fail. */

@@ -355,11 +355,12 @@ static void send_traj(mec_app_mav_t *m)
 {
     mavlink_message_t out;
     const mec_app_t *a = m->app;
-    const int running = a->mode == MEC_APP_RUNNING || a->mode == MEC_APP_PAUSED;
-    const uint32_t t_ms = running ? (uint32_t)(a->ctl.traj.time_us / 1000u) : 0u;
-    const uint16_t seg = running ? (uint16_t)(a->ctl.traj.index + 1u) : (uint16_t)0u;
+    uint64_t t_us = 0u;
+    uint16_t seg = 0u;
+    const uint32_t running = mec_app_progress(a, &t_us, &seg);
+    const uint32_t t_ms = (uint32_t)(t_us / 1000u);
     (void)mavlink_msg_mec_traj_progress_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out, t_ms,
-                                                  running ? a->active_id : (uint16_t)0u, seg);
+                                                  running != 0u ? a->active_id : (uint16_t)0u, seg);
     emit(m, &out);
     (void)mavlink_msg_mec_tracking_error_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
                                                    sat16(a->track_err_mm[0]), sat16(a->track_err_mm[1]),

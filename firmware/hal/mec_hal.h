@@ -110,8 +110,10 @@ uint32_t mec_hal_encoder_bits(void);
  */
 int32_t mec_hal_serial_write(const uint8_t *data, uint32_t len);
 
-/* Copies up to cap received bytes into data. Returns the number copied (0: none). Bytes lost to
- * a full receive buffer are counted in mec_hal_stats. ISR: no. O(cap). */
+/* Copies up to cap received bytes into data. Returns the number copied (0: none), or
+ * MEC_ERR_HAL_ARG (data NULL with cap > 0). Bytes lost to a full receive buffer are counted in
+ * mec_hal_stats where the board can see them (a DMA ring overrun cannot be seen: the frame
+ * CRC of the protocol catches it). ISR: no. O(cap). */
 int32_t mec_hal_serial_read(uint8_t *data, uint32_t cap);
 
 /* ---- CAN ------------------------------------------------------------------------------- */
@@ -187,7 +189,8 @@ enum mec_hal_fault_kind {
 
 typedef struct mec_hal_fault_record {
     uint32_t kind;        /* enum mec_hal_fault_kind */
-    uint32_t code;        /* kind SOFTWARE: the caller's code; faults: the CFSR register */
+    uint32_t code;        /* SOFTWARE: the caller's code, or 0x1000 + exception number for an
+                           * unexpected interrupt; CPU faults: the CFSR register */
     uint32_t pc;          /* stacked program counter (0 when not a CPU fault) */
     uint32_t lr;          /* stacked link register */
     uint32_t addr;        /* fault address register (MMFAR or BFAR when valid), else 0 */

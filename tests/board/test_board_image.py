@@ -120,3 +120,26 @@ def test_damaged_or_foreign_images_are_refused(tmp_path):
     with pytest.raises(mi.ImageError, match="checksum"):
         mi.read_header(tmp_path / "sum.hex")
     assert issubclass(mi.ImageError, ValueError)
+
+
+def test_stack_walk_refuses_undeclared_indirect_calls(capsys):
+    sd = load_tool("stack_depth")
+    elf = image("robot", "elf")
+    sus = sorted((elf.parent.parent / "obj").rglob("*.su"))
+    args = ["--elf", str(elf), "--stack-bytes", "6144"] + [x for s in sus for x in ("--su", str(s))]
+    assert sd.main(args) == 1
+    err = capsys.readouterr().err
+    assert "indirect call without --indirect board_timer_irq" in err
+    # with every call site declared (as board.mk does), it passes and names the deepest path
+    app = "mec_app_mav_receive" in image("robot", "map").read_text()
+    ind = ["mec_upload_on_end=check_segments", "main=none"]
+    ind += ["emit=send_mav", "board_timer_irq=tick_isr"] if app else ["board_timer_irq=control_tick"]
+    full = args + [x for i in ind for x in ("--indirect", i)]
+    rc = sd.main(full)
+    out = capsys.readouterr()
+    assert rc == 0, out.err
+    assert "worst-case stack" in out.out and "Reset_Handler > main" in out.out
+    small = ["--stack-bytes" if a == "--stack-bytes" else a for a in full]
+    small[small.index("--stack-bytes") + 1] = "100"
+    assert sd.main(small) == 1
+    assert "OVER" in capsys.readouterr().out

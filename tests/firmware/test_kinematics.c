@@ -190,6 +190,18 @@ static void test_fast_primitives(void **state)
             if ((q >= INT32_MIN) && (q <= INT32_MAX)) assert_int_equal(mec_ctl_rshr32(p, n), (int32_t)q);
             assert_int_equal(mec_ctl_rshr32_sat(p, n), (q > INT32_MAX) ? INT32_MAX : (q < INT32_MIN) ? INT32_MIN : (int32_t)q);
         }
+        for (n = 1u; n < 32u; ++n) {
+            /* the 32-bit rounding shift: floor((a + 2^(n-1)) / 2^n) in 64 bits, on a random a and
+             * on the edges (the sum would overflow int32_t at INT32_MAX) */
+            const int32_t xs[3] = {a, edge[(uint32_t)i % (uint32_t)ne], (int32_t)((uint32_t)b ^ 0x80000000u)};
+            int k;
+            for (k = 0; k < 3; ++k) {
+                const int64_t num = (int64_t)xs[k] + ((int64_t)1 << (n - 1u));
+                const int64_t d = (int64_t)1 << n;
+                const int64_t q = num / d - (((num % d) != 0 && num < 0) ? 1 : 0);
+                assert_int_equal(mec_ctl_rshr_s32(xs[k], n), (int32_t)q);
+            }
+        }
     }
 }
 

@@ -27,7 +27,6 @@ B4_NAME_robot := stm32f405-robot
 B4_NAME_qemu  := qemu-netduinoplus2
 B4_FLASH_LIMIT := 65536
 B4_RAM_LIMIT   := 16384
-B4_STACK_BYTES := 6144
 
 B4_INC = -I$(B4_DIR) $(B4_APP_INC) -I$(ROOT)/firmware/hal -I$(ROOT)/firmware/storage -I$(FW_INC) \
           -I$(TR_GEN) -I$(TR_GEN)/can -I$(TR_DIR) -isystem $(TR_GEN)/mavlink
@@ -50,6 +49,10 @@ B4_APP ?= $(if $(wildcard $(ROOT)/firmware/app/mec_app.c $(ROOT)/firmware/app/me
 B4_APP_SRCS := $(if $(filter 1,$(B4_APP)),$(sort $(wildcard $(ROOT)/firmware/app/*.c)),)
 B4_MAIN := $(if $(filter 1,$(B4_APP)),$(B4_DIR)/main_app.c,$(B4_DIR)/main.c)
 B4_APP_INC := $(if $(filter 1,$(B4_APP)),-I$(ROOT)/firmware/app,)
+# Stack reserved: the measured worst case (printed by `make firmware`) plus about 15 %: 3960 B
+# with the application layer (its tick runs in the loop), 6016 B without (the control tick's
+# segment switch runs in the interrupt on top of the loop's deepest path).
+B4_STACK_BYTES := $(if $(filter 1,$(B4_APP)),4608,6912)
 
 B4_COMMON_SRCS := $(B4_DIR)/hal_stm32f4.c $(B4_DIR)/board_check.c $(B4_MAIN) $(B4_APP_SRCS) \
                   $(ROOT)/firmware/storage/mec_storage.c \

@@ -937,7 +937,11 @@ void board_fault(const uint32_t *frame, uint32_t kind)
         addr = REG32(SCB_BFAR);
     }
     if (kind == MEC_HAL_FAULT_SOFTWARE) {
-        cfsr = 0x1000u; /* an interrupt without a handler */
+        /* An exception without a handler: 0x1000 + its exception number (IPSR; 2 is NMI,
+         * 16 + n is interrupt n). */
+        uint32_t ipsr;
+        __asm__ volatile("mrs %0, ipsr" : "=r"(ipsr));
+        cfsr = 0x1000u + (ipsr & 0x1FFu);
     }
     cell_write(kind, cfsr, frame != NULL ? frame[6] : 0u, frame != NULL ? frame[5] : 0u, addr);
     system_reset();

@@ -4,8 +4,8 @@
  * identity on MAVLink and CAN, the board's outputs following the application's mode.
  *
  * The application is not reentrant and its receive path must not run during its tick, so the
- * timer interrupt only counts ticks and the loop runs them (a tick that finds another pending
- * counts as an overrun, mec_hal_stats). The motors are armed in the HAL only while the
+ * timer interrupt only counts ticks and the loop runs them (ticks the loop was too late for
+ * are counted in ticks_missed). The motors are armed in the HAL only while the
  * application is in a moving or holding mode (IDLE, RUNNING, PAUSED, STOPPING, TELEOP); in
  * DISARMED, ESTOP and FAULT the HAL outputs are off, whatever the voltages.
  */
@@ -34,7 +34,10 @@ static uint32_t upload_bits[UPLOAD_WORDS];
 static mec_upload_t upload;
 static mec_link_can_t can;
 static mec_traj_t check_traj;
-static volatile uint32_t ticks_pending;
+/* Written by the interrupt only / by the loop only, so neither needs a lock. */
+static volatile uint32_t ticks_raised;
+static uint32_t ticks_done;
+static volatile uint32_t ticks_missed; /* ticks the loop was too late for (monotonic) */
 
 static volatile int32_t boot_board_status;
 static volatile int32_t boot_storage_status;
@@ -43,7 +46,7 @@ static volatile int32_t boot_app_status;
 static void tick_isr(void *ctx)
 {
     (void)ctx;
-    ticks_pending = ticks_pending + 1u;
+    ticks_raised = ticks_raised + 1u;
 }
 
 static mec_status_t check_segments(void *ctx, const mec_traj_point_t *start, const mec_traj_segment_t *segs,
@@ -171,9 +174,13 @@ int main(void)
         while (mec_hal_can_receive(&f) == 1) {
             on_can(&f, now_ms);
         }
-        uint32_t pending = ticks_pending;
+        uint32_t pending = ticks_raised - ticks_done;
         if (pending != 0u && boot_app_status == MEC_OK) {
-            ticks_pending = 0u;
+            /* One tick per pass: a late loop skips ticks rather than running a burst of them
+             * on stale encoder readings; the application's time then lags, which it tolerates
+             * (its clock is its tick count). */
+            ticks_done += pending;
+            ticks_missed = ticks_missed + (pending - 1u);
             run_tick();
         }
     }

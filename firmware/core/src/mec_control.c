@@ -111,7 +111,7 @@ void mec_control_stop(mec_ctl_t *ctl)
 /* ---- the tick ----------------------------------------------------------------------------- */
 
 /* (c x + s y, -s x + c y): the world vector (x, y) in body axes, Q30 unit vector. */
-static void rot_minus(int32_t c, int32_t s, int32_t x, int32_t y, int32_t *bx, int32_t *by)
+static inline void rot_minus(int32_t c, int32_t s, int32_t x, int32_t y, int32_t *bx, int32_t *by)
 {
     *bx = mec_ctl_rshr32_sat(mec_ctl_mul64(c, x) + mec_ctl_mul64(s, y), 30u);
     *by = mec_ctl_rshr32_sat(mec_ctl_mul64(c, y) - mec_ctl_mul64(s, x), 30u);

@@ -23,38 +23,21 @@
 
 #include "mecanum/mec_fix.h"
 
-/* floor(x / 2^16) of an int32_t without a signed shift (x + 2^31 is in [0, 2^32)). */
-static inline int32_t mec_ctl_asr16(int32_t x)
-{
-    return (int32_t)(((uint32_t)x + 0x80000000u) >> 16) - 32768;
-}
-
-/*
- * The exact product from four 16x16 multiplies (the ARMv6-M form; tested on every host, and
- * used by the sanitizer build, MEC_FIX_FORCE_16X16_MUL, for every product of the tick).
- * a = ah 2^16 + al with ah signed and al in [0, 2^16): a b = ah bh 2^32 + (m1 + m2) 2^16 + al bl,
- * every partial product fits 32 bits, and the two words are formed separately with explicit
- * carries, so that the compiler for a core without a long multiply keeps 32-bit registers.
- */
+/* The exact product from four 16x16 multiplies (the ARMv6-M form; tested on every host). */
 static inline int64_t mec_ctl_mul64_parts(int32_t a, int32_t b)
 {
-    const int32_t ah = mec_ctl_asr16(a);
-    const int32_t bh = mec_ctl_asr16(b);
+    /* a = ah 2^16 + al with ah signed, al in [0, 2^16): the three cross terms fit int32/uint32 */
+    const int32_t ah = mec_asr_s32(a, 16u);
+    const int32_t bh = mec_asr_s32(b, 16u);
     const uint32_t al = (uint32_t)a & 0xFFFFu;
     const uint32_t bl = (uint32_t)b & 0xFFFFu;
-    const uint32_t ll = al * bl;
-    const int32_t m1 = ah * (int32_t)bl; /* |m1| <= 2^15 (2^16 - 1) < 2^31 */
-    const int32_t m2 = (int32_t)al * bh;
-    const uint32_t lo1 = ll + ((uint32_t)m1 << 16);
-    const uint32_t lo = lo1 + ((uint32_t)m2 << 16);
-    const uint32_t hi = (uint32_t)(ah * bh) + (uint32_t)mec_ctl_asr16(m1) + (uint32_t)mec_ctl_asr16(m2) +
-                        ((lo1 < ll) ? 1u : 0u) + ((lo < lo1) ? 1u : 0u);
-    return mec_s64_from_u64(((uint64_t)hi << 32) | lo);
+    const int64_t mid = (int64_t)(ah * (int32_t)bl) + (int64_t)((int32_t)al * bh);
+    return (int64_t)(ah * bh) * 4294967296 + mid * 65536 + (int64_t)(al * bl);
 }
 
 static inline int64_t mec_ctl_mul64(int32_t a, int32_t b)
 {
-#if defined(__ARM_ARCH_6M__) || defined(MEC_FIX_FORCE_16X16_MUL)
+#if defined(__ARM_ARCH_6M__)
     return mec_ctl_mul64_parts(a, b);
 #else
     return (int64_t)a * (int64_t)b;

@@ -401,17 +401,17 @@ static inline int32_t hstep(int32_t e, int32_t acc, int32_t v)
     return mec_s32_from_u32((uint32_t)(t >> 32));
 }
 
-static int32_t horner6(const int32_t *e, int32_t v)
+static inline int32_t horner6(const int32_t *e, int32_t v)
 {
     return hstep(e[0], hstep(e[1], hstep(e[2], hstep(e[3], hstep(e[4], e[5], v), v), v), v), v);
 }
 
-static int32_t horner5(const int32_t *e, int32_t v)
+static inline int32_t horner5(const int32_t *e, int32_t v)
 {
     return hstep(e[0], hstep(e[1], hstep(e[2], hstep(e[3], e[4], v), v), v), v);
 }
 
-static int32_t horner4(const int32_t *e, int32_t v)
+static inline int32_t horner4(const int32_t *e, int32_t v)
 {
     return hstep(e[0], hstep(e[1], hstep(e[2], e[3], v), v), v);
 }

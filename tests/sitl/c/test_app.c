@@ -293,11 +293,29 @@ static void upload_line(rig_t *r, uint16_t id)
     assert_int_equal(mec_upload_on_end(&r->upload, 0u, id, &rep), MEC_OK);
 }
 
+/* One tick, returning the largest change of a reference wheel rate since the previous tick. */
+static double step_rate_jump(rig_t *r)
+{
+    int32_t before[MEC_WHEELS];
+    double m = 0.0;
+    int i;
+    memcpy(before, r->out.rate_ref_q16, sizeof before);
+    step(r);
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        const double d = fabs((double)(r->out.rate_ref_q16[i] - before[i])) / 65536.0;
+        m = d > m ? d : m;
+    }
+    return m;
+}
+
 static void test_trajectory_pause_resume_end(void **state)
 {
     rig_t *r = rig_new();
     uint16_t slot_id = 0u;
+    uint16_t seg = 0u;
+    uint64_t t_us = 0u;
     uint32_t t = 0u;
+    double jump = 0.0;
     double x_pause;
     (void)state;
     upload_line(r, 7u);
@@ -309,25 +327,47 @@ static void test_trajectory_pause_resume_end(void **state)
     assert_true(fabs(r->plant.state[3] - 0.2) < 0.02);
     assert_int_equal(mec_app_command(&r->app, MEC_APP_CMD_PAUSE, 0u), MEC_OK);
     assert_int_equal(r->app.mode, MEC_APP_PAUSED);
+    assert_int_equal(mec_app_command(&r->app, MEC_APP_CMD_PAUSE, 0u), MEC_ERR_STATE);
     x_pause = r->plant.state[0];
-    /* The reference holds still at once; the wheel-rate loop (core defaults) brakes at its own
-     * pace and settles within about 1.5 s. */
-    run_ms(r, 1500u);
-    print_message("pause: rate %g x %g -> %g\n", max_wheel_rate(r), x_pause, r->plant.state[0]);
+    /* a controlled stop: no step in the reference, at rest soon after the stop's duration */
+    for (t = 0u; t < 1000u; ++t) {
+        const double j = step_rate_jump(r);
+        jump = j > jump ? j : jump;
+    }
     assert_true(max_wheel_rate(r) < 0.2);
-    assert_true(fabs(r->plant.state[0] - x_pause) < 0.02);
+    print_message("pause: rate %g x %g -> %g, largest reference step %g rad/s\n", max_wheel_rate(r), x_pause,
+                  r->plant.state[0], jump);
+    /* the stop covers about v T_stop / 2 = 0.2 * 0.1875 / 2 m */
+    assert_true(r->plant.state[0] - x_pause > 0.01 && r->plant.state[0] - x_pause < 0.03);
+    assert_int_equal(mec_app_progress(&r->app, &t_us, &seg), 1u);
+    assert_true(t_us == 1000000u);
+    assert_int_equal(seg, 2u); /* 1 s is where segment 2 begins */
     assert_int_equal(mec_app_command(&r->app, MEC_APP_CMD_RESUME, 0u), MEC_OK);
     assert_int_equal(r->app.mode, MEC_APP_RUNNING);
+    t = 0u;
     while (r->app.mode == MEC_APP_RUNNING && t < 3000u) {
-        step(r);
+        const double j = step_rate_jump(r);
+        jump = j > jump ? j : jump;
         ++t;
+        if (t == 100u) {
+            /* joining: progress runs towards the joint, t' = t_pause + T_stop / 2 + T_join / 2 */
+            assert_int_equal(mec_app_progress(&r->app, &t_us, &seg), 1u);
+            assert_true(t_us > 1000000u && t_us < 1187500u);
+        }
     }
+    print_message("resume: %u ms to the end, largest reference step %g rad/s\n", t, jump);
+    /* the stop is C2, so a tick changes a reference rate by at most the stop's own wheel
+     * acceleration times the period: 2 m/s^2 / R (0.01 m) * 1 ms = 0.2 rad/s (a step from the
+     * running speed would be 20 rad/s) */
+    assert_true(jump < 0.25);
     assert_int_equal(r->app.mode, MEC_APP_IDLE);
+    /* T_join + (2 s - t') = the 1 s that was left at the pause */
     assert_true(t >= 990u && t <= 1010u);
     run_ms(r, 300u);
     print_message("end: x %g y %g\n", r->plant.state[0], r->plant.state[1]);
-    assert_true(fabs(r->plant.state[0] - 0.2) < 0.02);
+    assert_true(fabs(r->plant.state[0] - 0.2) < 0.005);
     assert_true(fabs(r->plant.state[1]) < 0.005);
+    assert_int_equal(mec_app_progress(&r->app, &t_us, &seg), 0u);
     /* the trajectory was released: neither buffer is ACTIVE */
     assert_int_not_equal(mec_upload_slot_state(&r->upload, 0u, &slot_id), MEC_UPLOAD_SLOT_ACTIVE);
     assert_int_not_equal(mec_upload_slot_state(&r->upload, 1u, &slot_id), MEC_UPLOAD_SLOT_ACTIVE);
