@@ -17,7 +17,15 @@
  *   -400 .. -499 trajectory (segments, durations, values, buffer)
  *   -500 .. -599 odometry (encoders, count deltas)
  *   -600 .. -699 kinematics, allocation and control
- *   -700 .. -999 reserved for later layers (protocol, storage, safety); core never uses them
+ *   -700 .. -999 later layers; the core's own modules never return them. Taken so far, each
+ *                defined beside its layer:
+ *                -700 .. -709  upload session and protocol   mecanum/mec_upload.h (checked
+ *                              against enum MEC_ERROR of shared/protocol/mecanum.xml, as are
+ *                              all codes above, by tests/protocol/test_agreement.py)
+ *                -800 .. -808  board HAL                     firmware/hal/mec_hal.h
+ *                -850 .. -855  parameter storage             firmware/storage/mec_storage.h
+ *                -870 .. -881  board tables (STM32F4)        firmware/boards/stm32f4/board.h
+ *                A new layer takes a free block here and lists it in this table.
  *
  * Adding a code: take the next free number of its group (the list of each group is in
  * increasing magnitude, so the next number is one beyond the last one listed), give it a name
