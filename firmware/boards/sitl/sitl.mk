@@ -4,7 +4,7 @@
 #   sitl-bin     $(BUILD)/sitl/mecanum-sitl       core + app + protocol + plant, gcc -O2
 #   sitl-plant   $(BUILD)/sitl/libmecplant.so     the plant alone, for cffi (tests/sitl/)
 #   bench-sitl   real-time factor in lockstep on a 60 s figure-eight -> build/bench/sitl.json
-#   sitl-test    firmware/app/ scanned like the core (fw-purity's source rules), then
+#   sitl-test    firmware/app/ scanned like the core (fw-purity's source and ARM symbol rules), then
 #                tests/sitl/c/test_app*.c (application state machine in closed loop with the
 #                plant; the application behind MAVLink), built and run with gcc -O2, clang -O2 and gcc ASan+UBSan; the SITL
 #                program also built with clang, all with the strict warning set FW_WARN
@@ -67,10 +67,20 @@ SITL_TEST_BINS := $(foreach c,$(SITL_TEST_CFGS),$(patsubst $(ROOT)/tests/sitl/c/
 
 # The application is held to the core's purity rules (no floating point, allocation, volatile
 # or absolute addresses), with the same source scan as fw-purity.
+# It is also compiled for the ARM parts (no FPU and FPU), and the objects must not reference a
+# float/double or allocation helper.
+SITL_APP_ARM_OBJS := $(foreach c,cortex-m0plus cortex-m4,$(SITL_OUT)/arm/$(c)/mec_app.o $(SITL_OUT)/arm/$(c)/mec_app_mav.o)
+define SITL_ARM_RULE
+$(SITL_OUT)/arm/$(1)/%.o: $(SITL_APP)/%.c $(SITL_HDRS) $(TR_C_DEPS) $(SITL_DIR)/sitl.mk
+	@mkdir -p $$(@D)
+	$(FW_ARM_CC) $(FW_WARN) $(FW_ARM_FLAGS_COMMON) $(FW_ARM_FLAGS_$(1)) $(FW_CORE_DEFS) $(SITL_INC) -c $$< -o $$@
+endef
+$(foreach c,cortex-m0plus cortex-m4,$(eval $(call SITL_ARM_RULE,$(c))))
 .PHONY: sitl-app-purity
-sitl-app-purity:
-	@fail=0; $(call FW_SCAN_SRC,$(wildcard $(SITL_APP)/*.[ch])); if [ $$fail -ne 0 ]; then exit 1; fi; \
-	echo "sitl-app-purity: OK ($(words $(wildcard $(SITL_APP)/*.[ch])) files)"
+sitl-app-purity: $(SITL_APP_ARM_OBJS)
+	@fail=0; $(call FW_SCAN_SRC,$(wildcard $(SITL_APP)/*.[ch])); $(call FW_SCAN_LIB,$(SITL_APP_ARM_OBJS)); \
+	if [ $$fail -ne 0 ]; then exit 1; fi; \
+	echo "sitl-app-purity: OK ($(words $(wildcard $(SITL_APP)/*.[ch])) files, $(words $(SITL_APP_ARM_OBJS)) ARM objects)"
 
 sitl-test: sitl-app-purity $(SITL_TEST_BINS) $(SITL_OUT)/mecanum-sitl $(SITL_OUT)/clang/mecanum-sitl
 	@if [ -z "$(strip $(SITL_TESTS))" ]; then echo "sitl-test: no tests/sitl/c/test_app*.c found"; exit 1; fi

@@ -135,8 +135,8 @@ void mec_control_stop(mec_ctl_t *ctl);
  *                         is otherwise complete (time advances), so the loop can continue.
  * Cost: constant except at a segment switch (one segment computation); about 150 32x32->64
  * multiplies with odometry, two sin/cos and, only when saturated, one 64/32 division.
- * Measured (docs/firmware-core.md, "Cost of one tick"): median about 1,750 instructions on
- * Cortex-M3/M4 and 10,600 on Cortex-M0+; a segment switch adds about 55,000 (M3/M4) and
+ * Measured (docs/firmware-core.md, "Cost of one tick"): median about 1,630 instructions on
+ * Cortex-M3/M4 and 10,500 on Cortex-M0+; a segment switch adds about 55,000 (M3/M4) and
  * 230,000 (M0+) unless the
  * trajectory was started with mec_control_start_cached. May be called from the timer
  * interrupt, provided nothing else uses *ctl meanwhile.
