@@ -10,7 +10,7 @@ import pytest
 
 from board_support import ROOT, image, load_tool
 
-mi = load_tool("mec_image")
+import mecanum.image as mi
 
 
 def test_no_tool_installed_names_the_command():

@@ -1,6 +1,6 @@
 """The STM32F4 images as files: header at its fixed address, CRC, identity, layout, sizes.
 
-The CRC is recomputed here from the raw .bin with zlib, independently of mec_image.py's reader,
+The CRC is recomputed here from the raw .bin with zlib, independently of mecanum.image's reader,
 and the header fields are compared with their sources (pyproject version, generated protocol
 hash, git commit, the board table linked into the image).
 """
@@ -14,7 +14,7 @@ from elftools.elf.elffile import ELFFile
 
 from board_support import VARIANTS, fw_version, git_head64, image, load_tool, protocol_hash32
 
-mi = load_tool("mec_image")
+import mecanum.image as mi
 BASE = 0x08000000
 
 

@@ -19,7 +19,7 @@ from board_support import OUT, fw_version, image, load_tool, protocol_hash32
 
 QEMU = shutil.which("qemu-system-arm")
 pytestmark = pytest.mark.skipif(QEMU is None, reason="qemu-system-arm is not installed")
-mi = load_tool("mec_image")
+import mecanum.image as mi
 
 
 class Qemu:

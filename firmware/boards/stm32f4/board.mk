@@ -4,7 +4,7 @@
 #   firmware     build/stm32f4/<variant>/mec_<variant>.{elf,hex,bin} for the variants robot
 #                (the controller) and qemu (netduinoplus2), then prints flash and RAM use and
 #                the worst-case stack depth; fails above 64 KiB flash or 16 KiB RAM
-#   flash        programs the robot image through mec_image.py (pyocd, openocd or st-flash);
+#   flash        programs the robot image through the host package (python -m mecanum.image, mecanum firmware flash) (pyocd, openocd or st-flash);
 #                without a tool or a probe it fails and prints the exact command
 #   board-test   host tests: storage (CMocka, power loss at every word), board tables and
 #                their arithmetic (CMocka); appended to TEST_TARGETS. The pytest files in
@@ -84,12 +84,12 @@ $(B4_OBJ)/$(1)/image_header.o: $(B4_DIR)/image_header.c $(B4_DEPS)
 	@mkdir -p $$(@D)
 	$(B4_CC) $(B4_CFLAGS) -DMEC_BOARD_ID=$(B4_ID_$(1)) '-DMEC_BOARD_NAME="$(B4_NAME_$(1))"' -c $$< -o $$@
 B4_OBJS_$(1) := $(B4_COMMON_OBJS) $(B4_OBJ)/common/startup.o $(B4_OBJ)/$(1)/board_$(1).o $(B4_OBJ)/$(1)/image_header.o
-$(B4_OUT)/$(1)/mec_$(1).elf: $$(B4_OBJS_$(1)) $(B4_DIR)/stm32f405.ld $(B4_TOOLS)/mec_image.py $(STAMPS)/venv
+$(B4_OUT)/$(1)/mec_$(1).elf: $$(B4_OBJS_$(1)) $(B4_DIR)/stm32f405.ld $(ROOT)/host/src/mecanum/image.py $(STAMPS)/venv
 	@mkdir -p $$(@D)
 	$(B4_CC) $(B4_CPU) -T $(B4_DIR)/stm32f405.ld -Wl,--defsym=STACK_BYTES=$(B4_STACK_BYTES) \
 	  -nostartfiles --specs=nano.specs -Wl,--gc-sections -Wl,-Map=$$(@D)/mec_$(1).map \
 	  $$(B4_OBJS_$(1)) -lc -lgcc -o $$(@D)/mec_$(1).unpatched.elf
-	$(PY) $(B4_TOOLS)/mec_image.py patch $$(@D)/mec_$(1).unpatched.elf $$@
+	$(PY) -m mecanum.image patch $$(@D)/mec_$(1).unpatched.elf $$@
 $(B4_OUT)/$(1)/mec_$(1).hex: $(B4_OUT)/$(1)/mec_$(1).elf
 	$(B4_OBJCOPY) -O ihex $$< $$@
 $(B4_OUT)/$(1)/mec_$(1).bin: $(B4_OUT)/$(1)/mec_$(1).elf
@@ -107,7 +107,7 @@ B4_INDIRECT := mec_upload_on_end=check_segments main=none \
 .PHONY: firmware flash board-test
 firmware: $(B4_IMAGES)
 	@for v in $(B4_VARIANTS); do \
-	  $(PY) $(B4_TOOLS)/mec_image.py size $(B4_OUT)/$$v/mec_$$v.elf \
+	  $(PY) -m mecanum.image size $(B4_OUT)/$$v/mec_$$v.elf \
 	    --flash-limit $(B4_FLASH_LIMIT) --ram-limit $(B4_RAM_LIMIT) || exit 1; \
 	done
 	@$(foreach v,$(B4_VARIANTS),$(PY) $(B4_TOOLS)/stack_depth.py --elf $(B4_OUT)/$(v)/mec_$(v).elf \
@@ -115,7 +115,7 @@ firmware: $(B4_IMAGES)
 	    --stack-bytes $(B4_STACK_BYTES) $(foreach i,$(B4_INDIRECT),--indirect $(i)) &&) true
 
 flash: $(B4_OUT)/robot/mec_robot.hex
-	$(PY) $(B4_TOOLS)/mec_image.py flash $<
+	$(PY) -m mecanum.image flash $<
 
 # ---- host tests -------------------------------------------------------------------------------
 B4_TEST_OUT := $(BUILD)/board-test

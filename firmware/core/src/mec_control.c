@@ -110,6 +110,10 @@ void mec_control_stop(mec_ctl_t *ctl)
 
 /* ---- the tick ----------------------------------------------------------------------------- */
 
+/* PI gains below which the per-term limits cannot act (see the tick) */
+#define MEC_CTL_FAST_KP_Q24 ((int32_t)1 << 22)
+#define MEC_CTL_FAST_KI_Q30 ((int32_t)1 << 19)
+
 /* (c x + s y, -s x + c y): the world vector (x, y) in body axes, Q30 unit vector. */
 static inline void rot_minus(int32_t c, int32_t s, int32_t x, int32_t y, int32_t *bx, int32_t *by)
 {
@@ -205,15 +209,31 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         }
     } else {
         uint32_t sat;
+        /* Gains below these bounds make the per-term limits of the general path unreachable
+         * (|e| < 2^31: |kp e| / 2^24 < 2^29 - 2^7 and |ki_dt e| / 2^22 < 2^28 - 2^8), so the
+         * fast path drops them and gives the same bits; mec_geom_compute accepts larger gains,
+         * which take the general path. Checked here, two compares, so that the geometry layout
+         * stays as it is. */
+        const int fast = (g->kp_q24 < MEC_CTL_FAST_KP_Q24) && (g->ki_dt_q30 < MEC_CTL_FAST_KI_Q30);
         /* 6: PI. Every term is limited so that the 32-bit sums cannot overflow: the error to
          * +-2^31 (both rates within +-2^30), kp e and the feedforward to +-2^29 (8192 V), the
          * integrator to the supply limit (<= 100 V, below 2^31 in Q24) */
-        for (i = 0; i < MEC_WHEELS; ++i) {
-            const int32_t e = mec_ctl_clamp_bits(out->rate_ref_q16[i], 30u) - out->rate_meas_q16[i];
-            const int32_t p = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->kp_q24, e), 24u), 29u);
-            err[i] = e;
-            unsat[i] = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + mec_ctl_clamp_bits(out->volt_ff_q16[i], 29u);
-            out->volt_q16[i] = unsat[i];
+        if (fast) {
+            for (i = 0; i < MEC_WHEELS; ++i) {
+                const int32_t e = mec_ctl_clamp_bits(out->rate_ref_q16[i], 30u) - out->rate_meas_q16[i];
+                const int32_t p = mec_ctl_mulr(g->kp_q24, e, 24u);
+                err[i] = e;
+                unsat[i] = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + mec_ctl_clamp_bits(out->volt_ff_q16[i], 29u);
+                out->volt_q16[i] = unsat[i];
+            }
+        } else {
+            for (i = 0; i < MEC_WHEELS; ++i) {
+                const int32_t e = mec_ctl_clamp_bits(out->rate_ref_q16[i], 30u) - out->rate_meas_q16[i];
+                const int32_t p = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->kp_q24, e), 24u), 29u);
+                err[i] = e;
+                unsat[i] = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + mec_ctl_clamp_bits(out->volt_ff_q16[i], 29u);
+                out->volt_q16[i] = unsat[i];
+            }
         }
         /* 7: saturation */
         sat = mec_alloc_saturate(g, out->volt_q16, g->supply_q16);
@@ -229,7 +249,9 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
                 if (winding) {
                     flags |= MEC_CTL_FLAG_INTEG_HELD;
                 } else {
-                    const int32_t inc = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->ki_dt_q30, err[i]), 22u), 28u);
+                    const int32_t inc =
+                        fast ? mec_ctl_mulr(g->ki_dt_q30, err[i], 22u)
+                             : mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->ki_dt_q30, err[i]), 22u), 28u);
                     const int32_t v = ctl->integ_q24[i] + inc;
                     ctl->integ_q24[i] = (v > lim) ? lim : (v < -lim) ? -lim : v;
                 }

@@ -38,6 +38,26 @@ def _cmd_thesis(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_firmware_info(args: argparse.Namespace) -> int:
+    import json
+
+    from .image import read_header
+
+    print(json.dumps(read_header(args.image), indent=1))
+    return 0
+
+
+def _cmd_firmware_flash(args: argparse.Namespace) -> int:
+    from .image import FlashError, flash
+
+    try:
+        cmd = flash(args.image, args.tool)
+    except FlashError as exc:
+        raise CliError(str(exc)) from exc
+    print("ran: " + " ".join(cmd))
+    return 0
+
+
 def _cmd_profiles(args: argparse.Namespace) -> int:
     from .profiles import available_profiles
 
@@ -69,6 +89,21 @@ def build_parser() -> argparse.ArgumentParser:
     thesis = sub.add_parser("thesis", help="regenerate the results of thesis chapter 2")
     thesis.add_argument("--out", default="build/thesis", help="output directory")
     thesis.set_defaults(func=_cmd_thesis)
+
+    fw = sub.add_parser("firmware", help="read a firmware image's header, or flash the robot")
+    fw_sub = fw.add_subparsers(dest="firmware_command", metavar="ACTION")
+    fw_sub.required = True
+    info = fw_sub.add_parser("info", help="print and check the header of an ELF, HEX or BIN image")
+    info.add_argument("image")
+    info.set_defaults(func=_cmd_firmware_info)
+    fl = fw_sub.add_parser(
+        "flash", help="program the robot's controller (checks the image and the probe first)"
+    )
+    fl.add_argument("image", help="the robot image (.elf or .hex)")
+    from .image import TOOLS  # stdlib only: cheap to import when the parser is built
+
+    fl.add_argument("--tool", choices=TOOLS, help="flashing tool (default: the first installed)")
+    fl.set_defaults(func=_cmd_firmware_flash)
 
     profiles = sub.add_parser("profiles", help="list the robot profiles in shared/profiles")
     profiles.set_defaults(func=_cmd_profiles)

@@ -1,5 +1,6 @@
-"""mec_image - the STM32F4 image on the host: header, CRC, sizes and the flash command.
+"""mecanum.image - the STM32F4 image on the host: header, CRC, sizes and the flash command.
 
+Also ``mecanum firmware info|flash`` on the command line, and ``python -m mecanum.image``.
 Used by the build (``patch``: fill the header's CRC after linking; ``size``: flash and RAM use)
 and by people and tests (``info``: read and check the header of an ELF, HEX or BIN file;
 ``flash``: program a robot, or say clearly why not and which command it would run).
@@ -9,7 +10,7 @@ The header layout is that of firmware/boards/stm32f4/image_header.h (version 1, 
 
 Library use::
 
-    from mec_image import read_header, flash_command, flash
+    from mecanum.image import read_header, flash_command, flash
     hdr = read_header("build/stm32f4/robot/mec_robot.elf")    # dict, CRC checked
     argv = flash_command("build/.../mec_robot.hex", tool="openocd")
 """
@@ -306,7 +307,7 @@ def flash(image: str | os.PathLike, tool: str | None = None, which=shutil.which,
 # ---- command line -----------------------------------------------------------------------------
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="mec_image", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m mecanum.image", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("patch", help="fill the header CRC of a linked ELF")
     p.add_argument("src")
@@ -323,7 +324,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     try:
         if a.cmd == "patch":
-            print(f"mec_image: CRC 0x{patch_elf(a.src, a.dst):08x} -> {a.dst}")
+            print(f"mecanum.image: CRC 0x{patch_elf(a.src, a.dst):08x} -> {a.dst}")
         elif a.cmd == "info":
             print(json.dumps(read_header(a.image), indent=1))
         elif a.cmd == "size":
@@ -340,7 +341,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             print("ran: " + " ".join(flash(a.image, a.tool)))
     except (ImageError, FlashError, ValueError) as e:
-        print(f"mec_image {a.cmd}: {e}", file=sys.stderr)
+        print(f"mecanum.image {a.cmd}: {e}", file=sys.stderr)
         return 2
     return 0
 
