@@ -411,6 +411,94 @@ static void test_deterministic_and_stop(void **state)
     }
 }
 
+/* round(x / 2^n), ties up, saturated to [lo, hi]: the PI law's reference, by 64-bit division */
+static int64_t ref_round(int64_t x, int n, int64_t lo, int64_t hi)
+{
+    const int64_t d = (int64_t)1 << n;
+    const int64_t y = x + d / 2;
+    int64_t q = y / d;
+    if ((y % d != 0) && (y < 0)) q -= 1;
+    return (q < lo) ? lo : (q > hi) ? hi : q;
+}
+
+/*
+ * The PI with anti-windup against its contract (mec_control.h), term by term, for gains on
+ * both sides of the bounds below which the tick skips the per-term limits, and for gains
+ * large enough that the limits act. Measured rates from random count steps make large errors.
+ */
+static void test_pi_law(void **state)
+{
+    static const int32_t gains[][2] = {
+        {20000, 400000},        /* kit profile */
+        {249999, 488000},       /* just below both bounds (2^22 in Q24; 2^19 in Q30 at 1 kHz) */
+        {250000, 488300},       /* just above both */
+        {20000, 488300},        /* one below, one above */
+        {120000000, 1900000000} /* the per-term limits act */
+    };
+    uint64_t rng = 0x0123456789ABCDEFu;
+    size_t gi;
+    (void)state;
+    for (gi = 0; gi < sizeof gains / sizeof gains[0]; ++gi) {
+        mec_robot_params_t p;
+        mec_ctl_t ctl;
+        plant_t pl;
+        mec_traj_point_t start;
+        mec_traj_segment_t segs[3];
+        uint32_t counts[4];
+        int checked = 0;
+        int limited = 0;
+        int k, i;
+        const int n = make_traj(&start, segs, 1.0, 1.0);
+        robot_kit(&p);
+        p.rate_kp_uv_per_rad_s = gains[gi][0];
+        p.rate_ki_uv_per_rad = gains[gi][1];
+        make_ctl(&ctl, &p, &pl);
+        assert_int_equal(mec_control_start(&ctl, &start, segs, (uint32_t)n, NULL), MEC_OK);
+        for (i = 0; i < 4; ++i) counts[i] = ctl.odom.last_counts[i];
+        for (k = 0; k < 600; ++k) {
+            mec_ctl_input_t in;
+            mec_ctl_output_t out;
+            int32_t integ0[4];
+            const int32_t lim = ctl.geom.supply_q16 * 256;
+            const int64_t kp = ctl.geom.kp_q24;
+            const int64_t ki = ctl.geom.ki_dt_q30;
+            int64_t unsat[4], e[4];
+            uint32_t sat;
+            for (i = 0; i < 4; ++i) {
+                /* steps of up to +-2^(2..9) counts, so that some errors are large */
+                rng = rng * 6364136223846793005u + 1442695040888963407u;
+                counts[i] += (uint32_t)((int32_t)((rng >> 40) % (2u << ((rng >> 20) % 8u + 2u))) - (int32_t)(1u << ((rng >> 20) % 8u + 2u)));
+                in.enc_counts[i] = (p.encoder_bits == 16) ? (counts[i] & 0xFFFFu) : counts[i];
+                integ0[i] = ctl.integ_q24[i];
+            }
+            if (mec_control_tick(&ctl, &in, &out) != MEC_OK) continue;
+            sat = out.flags & (MEC_CTL_FLAG_SAT_NULL | MEC_CTL_FLAG_SAT_SCALED);
+            for (i = 0; i < 4; ++i) {
+                const int64_t r = out.rate_ref_q16[i];
+                int64_t pterm, ff, integ;
+                e[i] = ((r > (1 << 30) - 1) ? (1 << 30) - 1 : (r < -(1 << 30)) ? -(1 << 30) : r) - out.rate_meas_q16[i];
+                pterm = ref_round(kp * e[i], 24, -(1 << 29), (1 << 29) - 1);
+                ff = out.volt_ff_q16[i];
+                ff = (ff > (1 << 29) - 1) ? (1 << 29) - 1 : (ff < -(1 << 29)) ? -(1 << 29) : ff;
+                unsat[i] = pterm + ref_round(integ0[i], 8, INT32_MIN, INT32_MAX) + ff;
+                limited |= (pterm == (1 << 29) - 1) || (pterm == -(1 << 29));
+                if (sat == 0u) assert_true(out.volt_q16[i] == unsat[i]);
+                if ((sat != 0u) && (((e[i] > 0) && (unsat[i] > 0)) || ((e[i] < 0) && (unsat[i] < 0)))) {
+                    assert_int_equal(ctl.integ_q24[i], integ0[i]);
+                } else {
+                    integ = integ0[i] + ref_round(ki * e[i], 22, -(1 << 28), (1 << 28) - 1);
+                    integ = (integ > lim) ? lim : (integ < -lim) ? -lim : integ;
+                    assert_true(ctl.integ_q24[i] == integ);
+                }
+            }
+            checked++;
+        }
+        assert_true(checked > 500);
+        print_message("pi law: kp_q24 %ld ki_dt_q30 %ld, %d ticks checked\n", (long)ctl.geom.kp_q24, (long)ctl.geom.ki_dt_q30, checked);
+        if (gi == 4) assert_true(limited);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -420,6 +508,7 @@ int main(void)
         cmocka_unit_test(test_idle_and_faults),
         cmocka_unit_test(test_atomic_set_and_start),
         cmocka_unit_test(test_deterministic_and_stop),
+        cmocka_unit_test(test_pi_law),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

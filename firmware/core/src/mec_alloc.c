@@ -87,9 +87,14 @@ static int32_t null_alpha_q16(const mec_geom_t *geom, const int32_t u[MEC_WHEELS
     for (p = 0; p < MEC_WHEELS; ++p) {
         for (q = 0; q < MEC_WHEELS; ++q) {
             /* Q16 * Q30 = Q46 -> Q16; then * Q24 = Q40 */
-            const int64_t num = mec_ctl_mul64(su[p], geom->null_abs_q30[q]) - mec_ctl_mul64(su[q], geom->null_abs_q30[p]);
-            const int64_t v = mec_ctl_mul64(mec_ctl_rshr32_sat(num, 30u), geom->sat_inv_q24[p][q]);
-            if ((p != q) && (v > best_v)) {
+            int64_t num;
+            int64_t v;
+            if (q == p) {
+                continue; /* a wheel with itself is no pair: not evaluated at all */
+            }
+            num = mec_ctl_mul64(su[p], geom->null_abs_q30[q]) - mec_ctl_mul64(su[q], geom->null_abs_q30[p]);
+            v = mec_ctl_mul64(mec_ctl_rshr32_sat(num, 30u), geom->sat_inv_q24[p][q]);
+            if (v > best_v) {
                 best_v = v;
                 best_sum = mec_add_sat_s32(su[p], su[q]);
                 best_inv = geom->sat_inv_q24[p][q];

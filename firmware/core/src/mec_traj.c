@@ -397,8 +397,17 @@ void mec_traj_seek(mec_traj_t *traj, uint64_t time_us)
  */
 static inline int32_t hstep(int32_t e, int32_t acc, int32_t v)
 {
+#if defined(__GNUC__) && defined(__ARM_FEATURE_DSP) && defined(__thumb2__)
+    /* Cortex-M4 (DSP extension): SMMLAR is exactly this step, (e 2^32 + acc v + 2^31) >> 32,
+     * in one instruction, where the C form needs the rounding constant set again before each
+     * SMLAL; the same bits (test_arm_bitexact replays the M4 build against the host) */
+    int32_t r;
+    __asm__("smmlar %0, %1, %2, %3" : "=r"(r) : "r"(acc), "r"(v), "r"(e));
+    return r;
+#else
     const uint64_t t = ((uint64_t)(uint32_t)e << 32) + 0x80000000u + (uint64_t)mec_ctl_mul64(acc, v);
     return mec_s32_from_u32((uint32_t)(t >> 32));
+#endif
 }
 
 static inline int32_t horner6(const int32_t *e, int32_t v)

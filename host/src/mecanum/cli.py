@@ -107,6 +107,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     profiles = sub.add_parser("profiles", help="list the robot profiles in shared/profiles")
     profiles.set_defaults(func=_cmd_profiles)
+
+    from .cli_traj import add_traj_commands
+
+    add_traj_commands(sub)
     return parser
 
 

@@ -38,13 +38,15 @@ def _periodic(args: argparse.Namespace):
     from . import traj as T
 
     k = args.kind
+    modes = {"circle": ("tangent", "free"), "figure-eight": ("tangent", "sinusoid")}
+    if k in modes and args.heading_mode not in modes[k]:
+        raise ValueError(f"--heading-mode {args.heading_mode} does not apply to the {k} "
+                         f"(choose {' or '.join(modes[k])})")
     if k == "circle":
-        return T.circle((0.0, 0.0), args.radius, args.period, heading=args.heading_mode
-                        if args.heading_mode in ("tangent", "free") else "tangent",
+        return T.circle((0.0, 0.0), args.radius, args.period, heading=args.heading_mode,
                         psi0_rad=args.psi, psi_rate_rad_s=args.psi_rate)
     if k == "figure-eight":
-        return T.figure_eight(args.width, args.height, args.period,
-                              heading="sinusoid" if args.heading_mode == "sinusoid" else "tangent",
+        return T.figure_eight(args.width, args.height, args.period, heading=args.heading_mode,
                               psi0_rad=args.psi, psi_amplitude_rad=args.psi_amplitude)
     return T.lemniscate(args.size, args.period, psi_rad=args.psi)
 

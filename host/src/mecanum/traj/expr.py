@@ -28,6 +28,7 @@ FUNCTIONS = {
     "exp": sp.exp, "log": sp.log, "sqrt": sp.sqrt,
 }
 _CONSTANTS = {"pi": sp.pi, "E": sp.E}
+_MAX_EXPONENT = 1000
 _BINOPS = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
            ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
            ast.Pow: lambda a, b: a ** b, ast.BitXor: lambda a, b: a ** b}
@@ -52,7 +53,16 @@ def _build(node: ast.AST, label: str, text: str):
         raise ExpressionError(f"{label} = {text!r}: unknown symbol {node.id!r} "
                               "(the variable is t; constants pi, E)")
     if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
-        return _BINOPS[type(node.op)](_build(node.left, label, text), _build(node.right, label, text))
+        left, right = _build(node.left, label, text), _build(node.right, label, text)
+        # sympy evaluates integer powers exactly: 2**1000**10 would never finish
+        if isinstance(node.op, (ast.Pow, ast.BitXor)) and right.is_number and \
+                abs(complex(right)) > _MAX_EXPONENT:
+            raise ExpressionError(f"{label} = {text!r}: exponent {ast.unparse(node.right)!r} "
+                                  f"is larger than {_MAX_EXPONENT}")
+        if isinstance(node.op, (ast.Pow, ast.BitXor)) and left.is_number and right.is_number \
+                and left != 0 and abs(complex(right)) * math.log10(abs(complex(left))) > 300:
+            raise ExpressionError(f"{label} = {text!r}: {ast.unparse(node)!r} is larger than 1e300")
+        return _BINOPS[type(node.op)](left, right)
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
         v = _build(node.operand, label, text)
         return -v if isinstance(node.op, ast.USub) else v

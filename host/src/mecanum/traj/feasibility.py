@@ -141,7 +141,7 @@ class FeasibilityReport:
     def sentence(self) -> str:
         lim = self.limiting
         if self.feasible:
-            return (f"feasible: the closest limit is the {lim.sentence()} "
+            return (f"feasible; closest to its limit: the {lim.sentence()} "
                     f"({100 * lim.ratio:.1f} % of it)")
         if not math.isfinite(self.k_required):
             return (f"infeasible at any speed: the {lim.sentence()}, and slowing down does "

@@ -174,7 +174,7 @@ def _segment_errors(source: Trajectory, rec: np.ndarray, tol: np.ndarray) -> tup
     return (err / tol).reshape(len(dur), -1).max(axis=1), err
 
 
-def cut(source: Trajectory, tolerance: Tolerance | None = None, knot_spacing_s: float = 0.2,
+def cut(source: Trajectory, tolerance: Tolerance | None = None, knot_spacing_s: float = 0.5,
         duration_s: float | None = None) -> SegmentedTrajectory:
     """Cut ``source`` over ``[0, duration_s]`` (default its own) into segments; see module text.
 
