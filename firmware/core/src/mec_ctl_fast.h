@@ -119,6 +119,15 @@ static inline int32_t mec_ctl_clamp_bits(int32_t x, uint32_t b)
 /* a * b / 2^n rounded, result known to fit int32_t. */
 static inline int32_t mec_ctl_mulr(int32_t a, int32_t b, uint32_t n)
 {
+#if defined(__GNUC__) && defined(__ARM_FEATURE_DSP) && defined(__thumb2__)
+    /* Cortex-M4: for n = 32 SMMULR is exactly (a b + 2^31) >> 32, without setting the rounding
+     * constant for an SMLAL first (n is a constant at every call, so the test folds away) */
+    if (n == 32u) {
+        int32_t r;
+        __asm__("smmulr %0, %1, %2" : "=r"(r) : "r"(a), "r"(b));
+        return r;
+    }
+#endif
     return mec_ctl_rshr32(mec_ctl_mul64(a, b), n);
 }
 
