@@ -99,13 +99,8 @@ def test_parameter_read(qemu):
     assert (v["index"], v["error"], v["value"]) == (0, 0, row.default)
 
 
-_MAP = OUT / "qemu" / "mec_qemu.map"
-APP_LINKED = _MAP.is_file() and "mec_app_mav_receive" in _MAP.read_text()
-
-
-@pytest.mark.skipif(not APP_LINKED, reason="the image was built without the application layer (B4_APP=0)")
 def test_arm_and_disarm_through_the_application(qemu):
-    """With firmware/app/ linked: ARM is acknowledged with mode IDLE (the QEMU board has no
+    """Through the application layer: ARM is acknowledged with mode IDLE (the QEMU board has no
     latched fault, so the HAL arms), DISARM with mode DISARMED."""
     from mecanum.link.mavlink import MavlinkCodec
     qemu.wait_for({"HEARTBEAT"}, 10.0)

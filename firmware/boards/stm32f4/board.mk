@@ -42,17 +42,14 @@ B4_CFLAGS_CORE = $(FW_WARN) $(B4_CPU) $(B4_OPT_CORE) $(B4_OPT_COMMON) $(B4_DEFS)
 B4_CFLAGS_STARTUP = $(filter-out -pedantic,$(FW_WARN)) $(B4_CPU) $(B4_OPT) $(B4_OPT_COMMON) -fno-tree-loop-distribute-patterns \
                      $(B4_DEFS) $(B4_INC)
 
-# The application layer (firmware/app/) is a library without a main loop of its own: when its
-# sources are present, main_app.c drives it; without them main.c drives the core and the
-# transport directly. B4_APP=0 forces the latter.
-B4_APP ?= $(if $(wildcard $(ROOT)/firmware/app/mec_app.c $(ROOT)/firmware/app/mec_app_mav.c),1,0)
-B4_APP_SRCS := $(if $(filter 1,$(B4_APP)),$(sort $(wildcard $(ROOT)/firmware/app/*.c)),)
-B4_MAIN := $(if $(filter 1,$(B4_APP)),$(B4_DIR)/main_app.c,$(B4_DIR)/main.c)
-B4_APP_INC := $(if $(filter 1,$(B4_APP)),-I$(ROOT)/firmware/app,)
-# Stack reserved: the measured worst case (printed by `make firmware`) plus about 15 %: 3960 B
-# with the application layer (its tick runs in the loop), 6016 B without (the control tick's
-# segment switch runs in the interrupt on top of the loop's deepest path).
-B4_STACK_BYTES := $(if $(filter 1,$(B4_APP)),4608,6912)
+# The application layer (firmware/app/) is a library without a main loop of its own; main_app.c
+# boots the board and drives it.
+B4_APP_SRCS := $(sort $(wildcard $(ROOT)/firmware/app/*.c))
+B4_MAIN := $(B4_DIR)/main_app.c
+B4_APP_INC := -I$(ROOT)/firmware/app
+# Stack reserved: the measured worst case (printed by `make firmware`: 3960 B; the application's
+# tick runs in the main loop) plus about 15 %.
+B4_STACK_BYTES := 4608
 
 B4_COMMON_SRCS := $(B4_DIR)/hal_stm32f4.c $(B4_DIR)/board_check.c $(B4_MAIN) $(B4_APP_SRCS) \
                   $(ROOT)/firmware/storage/mec_storage.c \
@@ -101,8 +98,7 @@ B4_IMAGES := $(foreach v,$(B4_VARIANTS),$(foreach e,elf hex bin,$(B4_OUT)/$(v)/m
 
 # Indirect calls for the stack walk: every function-pointer call site of the image, with the
 # functions it can reach (the walk refuses an indirect call site that is not listed here).
-B4_INDIRECT := mec_upload_on_end=check_segments main=none \
-               $(if $(filter 1,$(B4_APP)),board_timer_irq=tick_isr emit=send_mav,board_timer_irq=control_tick)
+B4_INDIRECT := mec_upload_on_end=check_segments main=none board_timer_irq=tick_isr emit=send_mav
 
 .PHONY: firmware flash board-test
 firmware: $(B4_IMAGES)
