@@ -73,12 +73,15 @@ def test_clamp(x, lo, hi):
 @given(I32, I64, SHIFT)
 @example(-(2**31), -(2**63), 31)
 @example(2**31 - 1, 2**63 - 1, 1)
+@example(2**30, 2**62, 32)
+@example(2**30, 2**62, 64)
 def test_shifts_floor_round_and_saturate(x32, x64, n):
     n32, n64 = min(n, 31), min(n, 63)
     assert LIB.mec_asr_s32(x32, n) == x32 >> n32
     assert LIB.mec_asr_s64(x64, n) == x64 >> n64
-    assert LIB.mec_rshr_s32(x32, n) == rshr(x32, n32)
-    assert LIB.mec_rshr_s64(x64, n) == rshr(x64, n64)
+    # The rounding shift is exact for every n (header: floor(x / 2^n + 1/2)), beyond the width too.
+    assert LIB.mec_rshr_s32(x32, n) == rshr(x32, n)
+    assert LIB.mec_rshr_s64(x64, n) == rshr(x64, n)
     assert LIB.mec_shl_sat_s32(x32, n) == sat(x32 << n32, 32)
     assert LIB.mec_shl_sat_s64(x64, n) == sat(x64 << n64, 64)
 

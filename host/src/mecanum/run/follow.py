@@ -1,0 +1,305 @@
+"""One run on a robot: identity check, parameter snapshot, arm, upload, start, follow, stop.
+
+``execute_run`` drives a robot (SITL or real) reached at a pymavlink address and writes the run
+directory (mecanum.run.writer) as it goes. Every frame either way passes through ``LoggedLink``,
+so the telemetry log holds the whole conversation. Failures raise ``RunError`` (a ValueError)
+with one sentence; Ctrl-C (KeyboardInterrupt) during the run tells the robot to stop, closes
+the log and re-raises.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from .writer import RunWriter
+
+__all__ = ["RunError", "RunResult", "LoggedLink", "execute_run", "status_line"]
+
+
+class RunError(ValueError):
+    """A run could not be made; the message is one sentence saying why."""
+
+
+def _enum(prefix: str) -> dict[str, int]:
+    from ..link.mavlink import dialect
+
+    return {k: v for k, v in vars(dialect()).items() if k.startswith(prefix + "_") and isinstance(v, int)}
+
+
+class LoggedLink:
+    """A MavClient whose every frame, sent or received, goes to a RunWriter.
+
+    Has the interface ``mecanum.sitl.upload`` needs (send, recv, target); ``recv`` reads every
+    message (and logs and tabulates it) but returns only those of the requested types.
+    """
+
+    def __init__(self, client: Any, writer: RunWriter) -> None:
+        self.client = client
+        self.writer = writer
+        self.target = client.target
+        self.on_message: Callable[[str, dict], None] | None = None
+
+    def send(self, name: str, fields: dict[str, Any] | None = None) -> None:
+        from ..link.mavlink import message_fields
+
+        f = dict(fields or {})
+        for k in ("target_system", "target_component"):
+            if k in {n for n, _, _ in message_fields(name)} and k not in f:
+                f[k] = self.target[k]
+        raw = self.client.codec.encode(name, f)
+        self.writer.frame(raw)
+        self.client.conn.write(raw)
+
+    def send_mavlink(self, msg: Any) -> None:
+        """Sends a pymavlink message object (the standard messages: PARAM_*)."""
+        mav = self.client.conn.mav
+        raw = msg.pack(mav)
+        mav.seq = (mav.seq + 1) % 256
+        self.writer.frame(raw)
+        self.client.conn.write(raw)
+
+    def recv(self, types: str | list[str] | None = None, timeout_s: float = 1.0) -> tuple[str, dict] | None:
+        want = None if types is None else ({types} if isinstance(types, str) else set(types))
+        deadline = time.monotonic() + timeout_s
+        conn = self.client.conn
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return None
+            m = conn.recv_match(blocking=True, timeout=min(left, 0.2))
+            if m is None or m.get_type() == "BAD_DATA":
+                continue
+            name = m.get_type()
+            self.writer.frame(m.get_msgbuf())
+            d = m.to_dict()
+            d.pop("mavpackettype", None)
+            self.writer.message(name, d)
+            if self.on_message is not None:
+                self.on_message(name, d)
+            if want is None or name in want:
+                return name, d
+
+    def command(self, cmd: int, traj_id: int = 0, timeout_s: float = 2.0) -> dict:
+        self.send("MEC_COMMAND", {"command": cmd, "traj_id": traj_id})
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            r = self.recv("MEC_COMMAND_ACK", deadline - time.monotonic())
+            if r is not None and r[1]["command"] == cmd:
+                return r[1]
+        raise RunError(f"the robot did not acknowledge command {cmd} within {timeout_s:g} s")
+
+
+@dataclass
+class RunResult:
+    out_dir: Path
+    summary: dict
+    interrupted: bool = False
+
+
+def status_line(stats: Any, duration_s: float) -> str:
+    """One line: progress, tracking error, voltages, faults."""
+    t = stats.traj_time_s or 0.0
+    pct = 100.0 * min(t / duration_s, 1.0) if duration_s > 0 else 0.0
+    volts = " ".join(f"{stats.voltage_v.get(w, 0.0):+5.2f}" for w in (1, 2, 3, 4))
+    from .stats import fault_names
+
+    faults = ",".join(fault_names(stats.fault_flags)) or "none"
+    return (f"t {t:6.2f}/{duration_s:.2f} s ({pct:3.0f} %)  error {stats.err_last_m * 1000:5.1f} mm  "
+            f"U [V] {volts}  faults {faults}")
+
+
+def _check_reachable(address: str, timeout_s: float) -> None:
+    """Fails fast with one sentence when nothing accepts a TCP connection at the address
+    (pymavlink would retry and then raise its own socket error)."""
+    if not address.startswith("tcp:"):
+        return
+    try:
+        host, port = address[4:].rsplit(":", 1)
+        port_i = int(port)
+    except ValueError:
+        raise RunError(f"--connect {address!r} is not tcp:HOST:PORT") from None
+    try:
+        with socket.create_connection((host, port_i), timeout=timeout_s):
+            pass
+    except OSError:
+        raise RunError(f"no robot answers at {address}: nothing accepts connections there "
+                       "(is the robot or SITL running, and is the address right?)") from None
+
+
+def execute_run(address: str, traj_path: str | Path, out_dir: str | Path, *, traj_id: int = 1,
+                telemetry_hz: int = 50, print_fn: Callable[[str], None] = print,
+                status_interval_s: float = 0.5, stall_timeout_s: float = 5.0,
+                identity_timeout_s: float = 2.0, host_hash32: int | None = None) -> RunResult:
+    """Runs the trajectory file at traj_path on the robot at address; writes out_dir.
+
+    telemetry_hz sets TLM_POSE_HZ, TLM_WHEEL_HZ and TLM_TRAJ_HZ for the run. print_fn receives
+    the progress and status lines (a line starting with "\\r" overwrites the previous one).
+    Raises RunError with one sentence on failure, after closing the run directory.
+    """
+    from .. import traj as T
+    from ..link.errors import LinkError, ProtocolMismatchError
+    from ..link.identity import check_identity
+    from ..link.upload import HostUpload
+    from ..sitl.client import MavClient
+    from .report import write_report
+
+    if isinstance(telemetry_hz, bool) or not isinstance(telemetry_hz, int) or not 1 <= telemetry_hz <= 1000:
+        raise RunError(f"telemetry_hz must be an int in [1, 1000], got {telemetry_hz!r}")
+    tf = T.read(traj_path)  # TrajFileError (a ValueError) names the file
+    seg = tf.segmented
+    duration_s = seg.duration_s
+    _check_reachable(address, identity_timeout_s)
+    cmd = _enum("MEC_CMD")
+    mode = _enum("MEC_MODE")
+    try:
+        client = MavClient(address)
+    except OSError as exc:
+        raise RunError(f"no robot answers at {address}: {exc.strerror or exc}") from None
+    writer = RunWriter(out_dir)
+    writer.meta.update({"address": address, "trajectory": seg.name, "trajectory_duration_s": duration_s,
+                        "time_scale": tf.time_scale, "profile": tf.profile, "traj_id": traj_id})
+    writer.copy_file(traj_path, "trajectory.json")
+    link = LoggedLink(client, writer)
+    interrupted = False
+    started = False
+    try:
+        # ---- identity ----
+        link.send("MEC_COMMAND", {"command": cmd["MEC_CMD_IDENTIFY"], "traj_id": 0})
+        ident = link.recv("MEC_IDENTITY", identity_timeout_s)
+        if ident is None:
+            raise RunError(f"no robot answers at {address}: it accepts connections but sends no "
+                           f"MEC_IDENTITY within {identity_timeout_s:g} s")
+        try:
+            version = check_identity(ident[1], host_hash32)
+        except ProtocolMismatchError as exc:
+            raise RunError(str(exc).split(": MEC_ERROR_PROTO_HASH")[0]
+                           + ": upgrade the side with the older protocol (the robot's firmware or "
+                             "this host package) so both speak the same one") from None
+        writer.meta["firmware_version"] = version
+        print_fn(f"robot at {address}: firmware {version}, protocol matches")
+
+        # ---- parameters ----
+        params = _read_params(link)
+        writer.write_json("params.json", params)
+        for name in ("TLM_POSE_HZ", "TLM_WHEEL_HZ", "TLM_TRAJ_HZ"):
+            _set_param(link, name, telemetry_hz)
+
+        # ---- arm and upload ----
+        ack = link.command(cmd["MEC_CMD_ARM"])
+        if ack["error"] != 0:
+            raise RunError(f"the robot refused to arm: {_sentence(ack['error'])}")
+        up = HostUpload(traj_id, seg.record_dicts(), **link.target)
+        n = seg.count + 1
+        for m in up.start():
+            link.send(*m)
+        last_print = 0.0
+        while not up.done:
+            r = link.recv(["MEC_TRAJ_ACK", "MEC_TRAJ_RESULT"], 0.3)
+            for m in (up.on_timeout() if r is None else up.on_message(*r)):
+                link.send(*m)
+            if time.monotonic() - last_print > 0.2 or up.done:
+                last_print = time.monotonic()
+                print_fn(f"\rupload: {min(up.records_sent, n)}/{n} records sent")
+        try:
+            up.raise_for_outcome()
+        except LinkError as exc:
+            raise RunError(f"upload failed: {exc}") from None
+        print_fn(f"upload: {n} records accepted (CRC {up.crc32:08x})")
+
+        # ---- start and follow ----
+        ack = link.command(cmd["MEC_CMD_START"], traj_id)
+        if ack["error"] != 0:
+            raise RunError(f"the robot refused to start trajectory {traj_id}: {_sentence(ack['error'])}")
+        started = True
+        t_status = 0.0
+        last_msg = time.monotonic()
+        while True:
+            r = link.recv(["MEC_STATUS", "MEC_TRAJ_PROGRESS", "MEC_TRACKING_ERROR", "MEC_WHEEL_STATE",
+                           "MEC_EVENT", "MEC_POSE"], 0.5)
+            now = time.monotonic()
+            if r is None:
+                if now - last_msg > stall_timeout_s:
+                    raise RunError(f"the robot at {address} went silent for {stall_timeout_s:g} s during the run")
+                continue
+            last_msg = now
+            if now - t_status >= status_interval_s:
+                t_status = now
+                print_fn("\r" + status_line(writer.stats, duration_s))
+            name, f = r
+            if name == "MEC_STATUS" and writer.stats.traj_time_s is not None:
+                if f["mode"] == mode["MEC_MODE_IDLE"]:
+                    break
+                if f["mode"] in (mode["MEC_MODE_FAULT"], mode["MEC_MODE_ESTOP"], mode["MEC_MODE_DISARMED"]):
+                    from .stats import fault_names
+
+                    writer.meta["outcome"] = "fault"
+                    raise RunError("the run stopped on a fault: "
+                                   + (", ".join(fault_names(f["fault_flags"])) or "mode "
+                                      + str(f["mode"])))
+        print_fn("\r" + status_line(writer.stats, duration_s))
+        writer.meta["outcome"] = "completed"
+    except KeyboardInterrupt:
+        interrupted = True
+        writer.meta["outcome"] = "interrupted"
+        if started:
+            try:
+                link.command(cmd["MEC_CMD_STOP"], timeout_s=1.0)
+            except (RunError, OSError):
+                pass
+        print_fn("interrupted: the robot was told to stop")
+    except RunError:
+        writer.meta.setdefault("outcome", "failed")
+        raise
+    finally:
+        try:
+            writer.close()
+            write_report(writer.out_dir, seg.trajectory())
+        finally:
+            client.close()
+    if interrupted:
+        raise KeyboardInterrupt
+    return RunResult(writer.out_dir, writer.summary(True), interrupted)
+
+
+def _sentence(code: int) -> str:
+    from ..link import definitions
+
+    try:
+        return definitions.describe_error(code)
+    except Exception:  # an unknown code from a newer robot still gets a sentence
+        return f"error code {code}"
+
+
+def _read_params(link: LoggedLink, quiet_s: float = 0.5, timeout_s: float = 5.0) -> dict[str, float]:
+    """Every parameter the robot lists after PARAM_REQUEST_LIST, by name."""
+    mav = link.client.conn.mav
+    link.send_mavlink(mav.param_request_list_encode(link.target["target_system"], link.target["target_component"]))
+    params: dict[str, float] = {}
+    count = None
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and (count is None or len(params) < count):
+        r = link.recv("PARAM_VALUE", quiet_s)
+        if r is None:
+            break
+        pid = r[1]["param_id"]
+        params[pid if isinstance(pid, str) else pid.decode(errors="replace")] = r[1]["param_value"]
+        count = r[1]["param_count"]
+    return dict(sorted(params.items()))
+
+
+def _set_param(link: LoggedLink, name: str, value: int) -> None:
+    mav = link.client.conn.mav
+    link.send_mavlink(mav.param_set_encode(link.target["target_system"], link.target["target_component"],
+                                           name.encode(), float(value), 6))
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline:
+        r = link.recv("PARAM_VALUE", 0.5)
+        if r is not None and r[1]["param_id"] == name:
+            if r[1]["param_value"] != float(value):
+                raise RunError(f"the robot refused {name} = {value} (it keeps {r[1]['param_value']:g})")
+            return
+    raise RunError(f"the robot did not answer the setting of {name}")
