@@ -19,9 +19,10 @@ PY      := $(VENV)/bin/python
 PYTEST_JOBS ?= 2
 
 # Debian packages the project needs: the ARM toolchain and C library, QEMU,
-# CMocka for the C unit tests, clang (second compiler and sanitizers), Python.
+# CMocka for the C unit tests, clang with its sanitizer and libFuzzer runtimes (only
+# recommended by the clang package, so named here), Python.
 APT_PKGS := build-essential gcc-arm-none-eabi libnewlib-arm-none-eabi \
-            qemu-system-arm libcmocka-dev clang python3 python3-venv python3-dev
+            qemu-system-arm libcmocka-dev clang libclang-rt-14-dev python3 python3-venv python3-dev
 
 TEST_TARGETS  :=
 BENCH_TARGETS :=
@@ -62,6 +63,7 @@ setup: $(STAMPS)/apt $(STAMPS)/venv
 -include firmware/transport/transport.mk
 -include firmware/boards/sitl/sitl.mk
 -include firmware/boards/stm32f4/board.mk
+-include tests/fuzz/fuzz.mk
 
 # ---- test --------------------------------------------------------------------
 # pytest's exit code 5 (no tests collected) is a failure here: a test command
