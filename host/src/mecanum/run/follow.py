@@ -288,6 +288,20 @@ def _read_params(link: LoggedLink, quiet_s: float = 0.5, timeout_s: float = 5.0)
         pid = r[1]["param_id"]
         params[pid if isinstance(pid, str) else pid.decode(errors="replace")] = r[1]["param_value"]
         count = r[1]["param_count"]
+    # The list may stop at the core's table while further (application) parameters answer by
+    # index with a larger param_count: read on by index until an index goes unanswered.
+    index = len(params)
+    while time.monotonic() < deadline and index < 1024:
+        link.send_mavlink(mav.param_request_read_encode(link.target["target_system"],
+                                                        link.target["target_component"], b"", index))
+        r = link.recv("PARAM_VALUE", quiet_s)
+        if r is None or r[1]["param_index"] != index:
+            break
+        pid = r[1]["param_id"]
+        params[pid if isinstance(pid, str) else pid.decode(errors="replace")] = r[1]["param_value"]
+        index += 1
+        if index >= r[1]["param_count"]:
+            break
     return dict(sorted(params.items()))
 
 

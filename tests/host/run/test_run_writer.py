@@ -13,10 +13,9 @@ import sys
 import textwrap
 
 import pytest
-from pymavlink import mavutil
-
-from mecanum.link.mavlink import MavlinkCodec, dialect
+from mecanum.link.mavlink import MavlinkCodec
 from mecanum.run import RunWriter, RunWriterError, read_table
+from run_helpers import read_tlog
 
 
 class FakeClock:
@@ -25,27 +24,6 @@ class FakeClock:
 
     def __call__(self) -> float:
         return self.t
-
-
-def _read_tlog(path):
-    """(timestamp_s, type, fields) of every message pymavlink's own reader finds in the file."""
-    c = mavutil.mavlink_connection(str(path))
-    c.mav = dialect().MAVLink(c)
-    c.mav.robust_parsing = True
-    c.first_byte = False  # keep the dialect's parser (see mecanum.sitl.client)
-    out = []
-    while True:
-        m = c.recv_match()
-        if m is None:
-            break
-        if m.get_type() == "BAD_DATA":
-            out.append((m._timestamp, "BAD_DATA", {}))
-            continue
-        d = m.to_dict()
-        d.pop("mavpackettype")
-        out.append((m._timestamp, m.get_type(), d))
-    c.close()
-    return out
 
 
 def _traffic():
@@ -81,7 +59,7 @@ def test_tlog_opens_with_pymavlink_and_yields_the_same_messages(tmp_path):
             times.append(clock.t)
             w.frame(codec.encode(name, f))
             clock.t += 0.0137
-    got = _read_tlog(tmp_path / "run.tlog")
+    got = read_tlog(tmp_path / "run.tlog")
     assert [(n, f) for _, n, f in got] == msgs
     # mavlogfile's timestamps: microseconds since the epoch
     assert all(abs(ts - t) < 2e-6 for (ts, _, _), t in zip(got, times))
@@ -145,7 +123,7 @@ _CHILD = textwrap.dedent("""
 def test_a_run_killed_mid_way_keeps_what_was_flushed(tmp_path):
     r = subprocess.run([sys.executable, "-c", _CHILD, str(tmp_path)], capture_output=True, text=True, timeout=30)
     assert r.returncode == -signal.SIGKILL, r.stderr
-    got = _read_tlog(tmp_path / "run.tlog")
+    got = read_tlog(tmp_path / "run.tlog")
     assert all(n == "MEC_TRAJ_PROGRESS" for _, n, _ in got)
     # the flush at t = 1 s wrote the first 100 frames at least; later ones may be lost, not mangled
     assert 100 <= len(got) <= 120
