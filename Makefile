@@ -74,6 +74,8 @@ py-test: setup $(PY_TEST_PREREQS)
 test: setup $(TEST_TARGETS) py-test
 
 # ---- demo --------------------------------------------------------------------
+# The demo drives the SITL program (firmware/boards/sitl/sitl.mk).
+DEMO_PREREQS += sitl-bin
 demo: setup $(DEMO_PREREQS)
 	$(PY) -m mecanum demo --out $(BUILD)/demo
 

@@ -77,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = sub.add_parser(
         "demo",
-        help="simulate a figure-eight driven by minimum-energy voltages and plot it",
+        help="run a figure-eight on SITL (lockstep) and write its run directory",
     )
     demo.add_argument("--out", default="build/demo", help="output directory (default: build/demo)")
     demo.add_argument("--profile", default="kit-100mm", help="robot profile (default: kit-100mm)")
@@ -108,9 +108,11 @@ def build_parser() -> argparse.ArgumentParser:
     profiles = sub.add_parser("profiles", help="list the robot profiles in shared/profiles")
     profiles.set_defaults(func=_cmd_profiles)
 
+    from .cli_run import add_run_commands
     from .cli_traj import add_traj_commands
 
     add_traj_commands(sub)
+    add_run_commands(sub)
     return parser
 
 

@@ -180,6 +180,7 @@ def execute_run(address: str, traj_path: str | Path, out_dir: str | Path, *, tra
                            + ": upgrade the side with the older protocol (the robot's firmware or "
                              "this host package) so both speak the same one") from None
         writer.meta["firmware_version"] = version
+        writer.meta["telemetry_hz"] = telemetry_hz
         print_fn(f"robot at {address}: firmware {version}, protocol matches")
 
         # ---- parameters ----
@@ -253,6 +254,11 @@ def execute_run(address: str, traj_path: str | Path, out_dir: str | Path, *, tra
         print_fn("interrupted: the robot was told to stop")
     except RunError:
         writer.meta.setdefault("outcome", "failed")
+        if started:  # a robot the host lost track of must not keep moving on its own
+            try:
+                link.command(cmd["MEC_CMD_STOP"], timeout_s=1.0)
+            except (RunError, OSError):
+                pass
         raise
     finally:
         try:
