@@ -120,6 +120,10 @@ static void tick(void)
     g_ticks++;
     (void)mec_app_tick(&g_app, g_counts, &out);
     mec_app_mav_after_tick(&g_mav);
+#ifdef FZ_TRACE
+    fprintf(stderr, "tick %u mode %d ctl %d sent %u\n", (unsigned)g_ticks, (int)g_app.mode, (int)g_app.ctl.mode,
+            (unsigned)g_sent);
+#endif
     if (g_app.mode == MEC_APP_DISARMED || g_app.mode == MEC_APP_ESTOP) {
         for (w = 0u; w < MEC_WHEELS; ++w) {
             FZ_CHECK(out.volt_q16[w] == 0);

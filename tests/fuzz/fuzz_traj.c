@@ -23,6 +23,15 @@ static int64_t abs64(int64_t v)
     return v < 0 ? -v : v;
 }
 
+/* Field by field: the struct has tail padding, which memcmp would compare. */
+static int ref_equal(const mec_traj_ref_t *a, const mec_traj_ref_t *b)
+{
+    return a->x_q32_m == b->x_q32_m && a->y_q32_m == b->y_q32_m && a->psi == b->psi &&
+           a->vx_q24_m_s == b->vx_q24_m_s && a->vy_q24_m_s == b->vy_q24_m_s &&
+           a->omega_q24_rad_s == b->omega_q24_rad_s && a->ax_q20_m_s2 == b->ax_q20_m_s2 &&
+           a->ay_q20_m_s2 == b->ay_q20_m_s2 && a->alpha_q20_rad_s2 == b->alpha_q20_rad_s2;
+}
+
 /* um -> Q32 m and um/s -> Q24 m/s, um/s^2 -> Q20 m/s^2, rounded to nearest. */
 static int64_t um_to_q(int64_t um, uint32_t frac)
 {
@@ -119,7 +128,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             check_knot(&traj, &r, p);
             mec_traj_seek(&traj_c, t0);
             mec_traj_eval(&traj_c, &r2);
-            FZ_CHECK(memcmp(&r, &r2, sizeof r) == 0);
+            FZ_CHECK(ref_equal(&r, &r2));
             t0 += segs[i].duration_us;
             p = &segs[i].end;
         }
@@ -149,7 +158,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         mec_traj_eval(&traj, &r);
         mec_traj_seek(&traj_c, t + dt_us);
         mec_traj_eval(&traj_c, &r2);
-        FZ_CHECK(memcmp(&r, &r2, sizeof r) == 0);
+        FZ_CHECK(ref_equal(&r, &r2));
     }
     return 0;
 }

@@ -288,5 +288,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         }
         check_active();
     }
+#ifdef FZ_TRACE
+    fprintf(stderr, "accepted %u rejected %u records %u refused %u\n", (unsigned)g_up.stats.accepted,
+            (unsigned)g_up.stats.rejected, (unsigned)g_up.stats.records, (unsigned)g_up.stats.refused);
+#endif
     return 0;
 }

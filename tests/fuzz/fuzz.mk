@@ -1,0 +1,96 @@
+# tests/fuzz/fuzz.mk - libFuzzer targets for every path that takes outside input (included by
+# the top Makefile after firmware/core.mk, firmware/transport/transport.mk).
+#
+#   fuzz-build  build/fuzz/fuzz_<target>: clang -fsanitize=fuzzer,address,undefined, -O1 -g, the
+#               core's warning set FW_WARN (MAVLink's own headers with -isystem, as transport.mk)
+#   fuzz-short  each target for FUZZ_SHORT_RUNS runs (at most FUZZ_SHORT_S seconds) from its seed
+#               corpus tests/fuzz/corpus/<target>/, then every saved reproducer of
+#               tests/fuzz/crashes/<target>/ replayed; fails on any crash or sanitizer report.
+#               Part of `make test`. Nothing is written into the repository.
+#   fuzz-long   each target for FUZZ_LONG_RUNS runs (FUZZ_LONG_JOBS targets in parallel; optional
+#               FUZZ_LONG_MAX_S time cap per target, 0 = none), then executions and findings per
+#               target -> build/bench/fuzz.json. Work corpora and artifacts in build/fuzz/long/.
+#   fuzz-corpus regenerates the seed corpus from the protocol definitions (gen_corpus.py).
+#
+# Targets (see the comment at the top of each tests/fuzz/fuzz_<target>.c for its input format
+# and invariants): mav_app, can, upload, params, traj.
+
+FUZZ_DIR     := $(ROOT)/tests/fuzz
+FUZZ_OUT     := $(BUILD)/fuzz
+FUZZ_TARGETS := mav_app can upload params traj
+FUZZ_CC      := clang
+FUZZ_SAN     := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+FUZZ_CFLAGS  := $(FW_WARN) -O1 -g $(FUZZ_SAN) $(FW_CORE_DEFS) -I$(FW_INC) -I$(TR_GEN) -I$(TR_GEN)/can \
+                -I$(TR_DIR) -I$(ROOT)/firmware/app -isystem $(TR_GEN)/mavlink
+FUZZ_SHORT_RUNS ?= 20000
+FUZZ_SHORT_S    ?= 5
+FUZZ_LONG_RUNS  ?= 10000000
+FUZZ_LONG_JOBS  ?= 2
+FUZZ_LONG_MAX_S ?= 0
+
+# The firmware sources each target links (instrumented for coverage and the sanitizers).
+FUZZ_LINK_SRCS := $(TR_DIR)/mec_link.c $(TR_DIR)/mec_mavlink_status.c $(TR_DIR)/mec_f32.c $(TR_GEN)/can/mecanum_can.c
+FUZZ_SRCS_mav_app := $(FW_SRCS) $(FUZZ_LINK_SRCS) $(ROOT)/firmware/app/mec_app.c $(ROOT)/firmware/app/mec_app_mav.c
+FUZZ_SRCS_can     := $(FW_SRCS) $(FUZZ_LINK_SRCS)
+FUZZ_SRCS_upload  := $(FW_SRCS)
+FUZZ_SRCS_params  := $(FW_SRCS) $(ROOT)/firmware/app/mec_app.c
+FUZZ_SRCS_traj    := $(FW_SRCS)
+
+FUZZ_OBJ = $(FUZZ_OUT)/obj/$(subst /,_,$(patsubst $(ROOT)/%,%,$(patsubst $(BUILD)/%,build/%,$(1:.c=.o))))
+FUZZ_ALL_SRCS := $(sort $(foreach t,$(FUZZ_TARGETS),$(FUZZ_SRCS_$(t))))
+FUZZ_DEPS := $(FW_HDRS) $(TR_C_DEPS) $(wildcard $(ROOT)/firmware/app/*.h) $(FUZZ_DIR)/fuzz_common.h $(FUZZ_DIR)/fuzz.mk
+
+define FUZZ_OBJ_RULE
+$(call FUZZ_OBJ,$(1)): $(1) $(FUZZ_DEPS)
+	@mkdir -p $$(@D)
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer-no-link -c $(1) -o $$@
+endef
+$(foreach s,$(FUZZ_ALL_SRCS),$(eval $(call FUZZ_OBJ_RULE,$(s))))
+
+define FUZZ_TARGET_RULES
+$(FUZZ_OUT)/fuzz_$(1): $(FUZZ_DIR)/fuzz_$(1).c $(foreach s,$(FUZZ_SRCS_$(1)),$(call FUZZ_OBJ,$(s))) $(FUZZ_DEPS)
+	@mkdir -p $$(@D)
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer $(FUZZ_DIR)/fuzz_$(1).c \
+	  $(foreach s,$(FUZZ_SRCS_$(1)),$(call FUZZ_OBJ,$(s))) -o $$@
+
+.PHONY: fuzz-short-$(1) fuzz-long-$(1)
+fuzz-short-$(1): $(FUZZ_OUT)/fuzz_$(1)
+	@rm -rf $(FUZZ_OUT)/short/$(1) && mkdir -p $(FUZZ_OUT)/short/$(1)/work
+	@echo "== fuzz-short $(1): $(FUZZ_SHORT_RUNS) runs (<= $(FUZZ_SHORT_S) s) from tests/fuzz/corpus/$(1)"
+	@$(FUZZ_OUT)/fuzz_$(1) -runs=$(FUZZ_SHORT_RUNS) -max_total_time=$(FUZZ_SHORT_S) -timeout=10 \
+	  -print_final_stats=1 -artifact_prefix=$(FUZZ_OUT)/short/$(1)/ \
+	  $(FUZZ_OUT)/short/$(1)/work $(FUZZ_DIR)/corpus/$(1) > $(FUZZ_OUT)/short/$(1)/run.log 2>&1 || \
+	  { tail -n 40 $(FUZZ_OUT)/short/$(1)/run.log; echo "fuzz-short $(1): FAILED (log $(FUZZ_OUT)/short/$(1)/run.log)"; exit 1; }
+	@grep -E '^stat::number_of_executed_units' $(FUZZ_OUT)/short/$(1)/run.log | sed 's/^/   /'
+	@repro=$$$$(find $(FUZZ_DIR)/crashes/$(1) -type f ! -name '*.md' 2>/dev/null | sort || true); \
+	if [ -n "$$$$repro" ]; then \
+	  echo "   replaying $$$$(echo $$$$repro | wc -w) saved reproducer(s) of tests/fuzz/crashes/$(1)"; \
+	  $(FUZZ_OUT)/fuzz_$(1) -runs=1 $$$$repro > $(FUZZ_OUT)/short/$(1)/replay.log 2>&1 || \
+	  { tail -n 40 $(FUZZ_OUT)/short/$(1)/replay.log; echo "fuzz-short $(1): a saved reproducer fails again"; exit 1; }; \
+	fi
+
+fuzz-long-$(1): $(FUZZ_OUT)/fuzz_$(1)
+	@rm -rf $(FUZZ_OUT)/long/$(1) && mkdir -p $(FUZZ_OUT)/long/$(1)/work
+	@echo "== fuzz-long $(1): $(FUZZ_LONG_RUNS) runs"
+	-nice $(FUZZ_OUT)/fuzz_$(1) -runs=$(FUZZ_LONG_RUNS) -max_total_time=$(FUZZ_LONG_MAX_S) -timeout=10 \
+	  -print_final_stats=1 -artifact_prefix=$(FUZZ_OUT)/long/$(1)/ \
+	  $(FUZZ_OUT)/long/$(1)/work $(FUZZ_DIR)/corpus/$(1) > $(FUZZ_OUT)/long/$(1)/run.log 2>&1
+endef
+$(foreach t,$(FUZZ_TARGETS),$(eval $(call FUZZ_TARGET_RULES,$(t))))
+
+.PHONY: fuzz-build fuzz-short fuzz-long fuzz-corpus
+fuzz-build: $(foreach t,$(FUZZ_TARGETS),$(FUZZ_OUT)/fuzz_$(t))
+
+fuzz-short: $(foreach t,$(FUZZ_TARGETS),fuzz-short-$(t))
+	@echo "fuzz-short: OK ($(words $(FUZZ_TARGETS)) targets, no crash, saved reproducers pass)"
+
+# The per-target runs continue past a finding (so every target is reported); the summary fails.
+fuzz-long: fuzz-build
+	@$(MAKE) --no-print-directory -C $(ROOT) -j$(FUZZ_LONG_JOBS) $(foreach t,$(FUZZ_TARGETS),fuzz-long-$(t))
+	$(PY) $(FUZZ_DIR)/fuzz_report.py --dir $(FUZZ_OUT)/long --out $(BUILD)/bench/fuzz.json \
+	  --command "make fuzz-long FUZZ_LONG_RUNS=$(FUZZ_LONG_RUNS) FUZZ_LONG_JOBS=$(FUZZ_LONG_JOBS) FUZZ_LONG_MAX_S=$(FUZZ_LONG_MAX_S)" $(FUZZ_TARGETS)
+
+fuzz-corpus: $(STAMPS)/venv
+	$(PY) $(FUZZ_DIR)/gen_corpus.py
+
+TEST_TARGETS += fuzz-short
