@@ -76,7 +76,7 @@ enum mec_upload_error {
 };
 
 enum mec_upload_limits {
-    MEC_UPLOAD_SLOTS = 2,                  /* double buffering */
+    MEC_UPLOAD_SLOTS = 2,                  /* two buffers: one runs while the next is staged */
     MEC_UPLOAD_MAX_RECORDS = 65535,        /* seq and base_seq are 16 bits on the wire */
     MEC_UPLOAD_ACK_BITS = 32,              /* width of received_mask */
     MEC_UPLOAD_DETAIL_NONE = 0xFFFF,       /* RESULT.detail when no record is to blame */
