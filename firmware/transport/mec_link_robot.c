@@ -28,6 +28,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "mec_hexline.h"
 #include "mec_link.h"
 #include "mecanum_can.h"
 
@@ -53,63 +54,26 @@ static mavlink_signing_t sign_tx;
 static mavlink_signing_streams_t sign_streams;
 static int last_transport; /* 0 MAVLink, 1 CAN: where timeout replies go */
 
-static int hex_value(char c)
-{
-    if (c >= '0' && c <= '9') {
-        return c - '0';
-    }
-    if (c >= 'a' && c <= 'f') {
-        return c - 'a' + 10;
-    }
-    if (c >= 'A' && c <= 'F') {
-        return c - 'A' + 10;
-    }
-    return -1;
-}
-
-static int parse_hex(const char *s, uint8_t *out, size_t cap)
-{
-    size_t n = 0u;
-    while (s[0] != '\0' && s[0] != '\n' && s[0] != ' ') {
-        const int hi = hex_value(s[0]);
-        const int lo = (hi < 0) ? -1 : hex_value(s[1]);
-        if (lo < 0 || n >= cap) {
-            return -1;
-        }
-        out[n++] = (uint8_t)((unsigned)hi * 16u + (unsigned)lo);
-        s += 2;
-    }
-    return (int)n;
-}
-
-static void print_hex(const uint8_t *p, size_t n)
-{
-    size_t i;
-    for (i = 0u; i < n; ++i) {
-        printf("%02x", (unsigned)p[i]);
-    }
-}
-
 static void send_mav(const mavlink_message_t *m)
 {
     uint8_t b[MAVLINK_MAX_PACKET_LEN];
     const uint16_t n = mavlink_msg_to_send_buffer(b, m);
     printf("M ");
-    print_hex(b, n);
+    mec_hexline_print(b, n);
     printf("\n");
 }
 
 static void send_can(const mec_can_frame_t *f)
 {
     printf("C %lx ", (unsigned long)f->id);
-    print_hex(f->data, f->len);
+    mec_hexline_print(f->data, f->len);
     printf("\n");
 }
 
 static void on_mavlink(const char *hex)
 {
     static uint8_t bytes[LINE_CHARS / 2];
-    const int n = parse_hex(hex, bytes, sizeof bytes);
+    const int n = mec_hexline_parse(hex, bytes, sizeof bytes);
     int i;
     last_transport = 0;
     for (i = 0; i < n; ++i) {
@@ -155,7 +119,7 @@ static void on_can(const char *args)
     if (end == args || end[0] != ' ') {
         return;
     }
-    n = parse_hex(end + 1, in.data, sizeof in.data);
+    n = mec_hexline_parse(end + 1, in.data, sizeof in.data);
     if (n < 0) {
         return;
     }
@@ -223,7 +187,7 @@ static mec_status_t check_segments(void *ctx, const mec_traj_point_t *start,
 
 static int setup_signing(const char *hex)
 {
-    if (parse_hex(hex, sign_rx.secret_key, sizeof sign_rx.secret_key) != 32) {
+    if (mec_hexline_parse(hex, sign_rx.secret_key, sizeof sign_rx.secret_key) != 32) {
         return -1;
     }
     memcpy(sign_tx.secret_key, sign_rx.secret_key, sizeof sign_tx.secret_key);

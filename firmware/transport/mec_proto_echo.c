@@ -24,54 +24,17 @@
 
 #include "mec_dispatch.h"
 #include "mec_f32.h"
+#include "mec_hexline.h"
 #include "mec_protocol_hash.h"
 #include "mecanum/mec_traj.h"
 #include "mecanum/mec_upload.h"
 
 enum { LINE_MAX_CHARS = 2048, FRAME_MAX_BYTES = 300 };
 
-static int hex_value(char c)
-{
-    if (c >= '0' && c <= '9') {
-        return c - '0';
-    }
-    if (c >= 'a' && c <= 'f') {
-        return c - 'a' + 10;
-    }
-    if (c >= 'A' && c <= 'F') {
-        return c - 'A' + 10;
-    }
-    return -1;
-}
-
-/* Parses hex digits up to whitespace or end; returns the byte count or -1. */
-static int parse_hex(const char *s, uint8_t *out, size_t cap)
-{
-    size_t n = 0u;
-    while (s[0] != '\0' && s[0] != '\n' && s[0] != ' ') {
-        const int hi = hex_value(s[0]);
-        const int lo = (hi < 0) ? -1 : hex_value(s[1]);
-        if (lo < 0 || n >= cap) {
-            return -1;
-        }
-        out[n++] = (uint8_t)((unsigned)hi * 16u + (unsigned)lo);
-        s += 2;
-    }
-    return (int)n;
-}
-
-static void print_hex(const uint8_t *p, size_t n)
-{
-    size_t i;
-    for (i = 0u; i < n; ++i) {
-        printf("%02x", (unsigned)p[i]);
-    }
-}
-
 static void do_mavlink(const char *hex)
 {
     uint8_t bytes[FRAME_MAX_BYTES];
-    const int n = parse_hex(hex, bytes, sizeof bytes);
+    const int n = mec_hexline_parse(hex, bytes, sizeof bytes);
     mavlink_message_t in;
     mavlink_message_t out;
     mavlink_status_t status;
@@ -107,7 +70,7 @@ static void do_mavlink(const char *hex)
         uint8_t buf[MAVLINK_MAX_PACKET_LEN];
         const uint16_t len = mavlink_msg_to_send_buffer(buf, &out);
         printf("M ");
-        print_hex(buf, len);
+        mec_hexline_print(buf, len);
         printf("\n");
     }
 }
@@ -126,7 +89,7 @@ static void do_can(const char *args)
         printf("E syntax id\n");
         return;
     }
-    n = parse_hex(end + 1, data, sizeof data);
+    n = mec_hexline_parse(end + 1, data, sizeof data);
     if (n < 0) {
         printf("E syntax hex\n");
         return;
@@ -142,7 +105,7 @@ static void do_can(const char *args)
         return;
     }
     printf("C %lx ", id);
-    print_hex(out, (size_t)len);
+    mec_hexline_print(out, (size_t)len);
     printf(" %d\n", in_range);
 }
 
@@ -186,7 +149,7 @@ static void do_layout(void)
 static void do_crc(const char *hex)
 {
     static uint8_t bytes[LINE_MAX_CHARS / 2];
-    const int n = parse_hex(hex, bytes, sizeof bytes);
+    const int n = mec_hexline_parse(hex, bytes, sizeof bytes);
     if (n < 0) {
         printf("E syntax hex\n");
         return;
@@ -199,7 +162,7 @@ static void do_record(const char *hex)
     uint8_t bytes[MEC_UPLOAD_RECORD_BYTES + 1];
     uint8_t back[MEC_UPLOAD_RECORD_BYTES];
     mec_traj_segment_t r;
-    const int n = parse_hex(hex, bytes, sizeof bytes);
+    const int n = mec_hexline_parse(hex, bytes, sizeof bytes);
     if (n != (int)MEC_UPLOAD_RECORD_BYTES) {
         printf("E length %d\n", n);
         return;
@@ -210,7 +173,7 @@ static void do_record(const char *hex)
            (long)r.end.x_um, (long)r.end.y_um, (long)r.end.psi_urad, (long)r.end.vx_um_s,
            (long)r.end.vy_um_s, (long)r.end.omega_urad_s, (long)r.end.ax_um_s2,
            (long)r.end.ay_um_s2, (long)r.end.alpha_urad_s2);
-    print_hex(back, sizeof back);
+    mec_hexline_print(back, sizeof back);
     printf("\n");
 }
 

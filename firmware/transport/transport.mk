@@ -70,7 +70,7 @@ $(TR_GEN)/transport/mec_dispatch.c: $(TR_DEFS) $(TR_DIR)/gen_dispatch.py $(TR_LI
 	$(PY) $(TR_DIR)/gen_dispatch.py --out $@
 
 # The echo program links the core's upload session for its CRC and record helpers.
-TR_ECHO_SRCS := $(TR_DIR)/mec_proto_echo.c $(TR_DIR)/mec_mavlink_status.c $(TR_DIR)/mec_f32.c \
+TR_ECHO_SRCS := $(TR_DIR)/mec_proto_echo.c $(TR_DIR)/mec_hexline.c $(TR_DIR)/mec_mavlink_status.c $(TR_DIR)/mec_f32.c \
                 $(TR_GEN)/transport/mec_dispatch.c $(TR_GEN)/can/mecanum_can.c \
                 $(FW_DIR)/src/mec_upload.c
 TR_ECHO_INC  := -I$(TR_GEN) -I$(TR_GEN)/can -I$(TR_DIR) -I$(FW_INC) -isystem $(TR_GEN)/mavlink
@@ -82,7 +82,7 @@ $(TR_GEN)/build_id.txt: tr-force
 .PHONY: tr-force
 tr-force:
 
-TR_ROBOT_SRCS := $(TR_DIR)/mec_link_robot.c $(TR_DIR)/mec_link.c $(TR_DIR)/mec_mavlink_status.c \
+TR_ROBOT_SRCS := $(TR_DIR)/mec_link_robot.c $(TR_DIR)/mec_hexline.c $(TR_DIR)/mec_link.c $(TR_DIR)/mec_mavlink_status.c \
                  $(TR_DIR)/mec_f32.c \
                  $(TR_GEN)/can/mecanum_can.c \
                  $(FW_SRCS)
