@@ -48,10 +48,12 @@ $(STAMPS)/apt: Makefile
 	@mkdir -p $(@D) && touch $@
 
 # The virtual environment is pinned by host/requirements.lock (the whole
-# dependency tree); the host package itself is installed editable on top.
+# dependency tree, installed with --no-deps so that nothing outside it comes in:
+# MAVProxy's GUI and map dependencies, for instance, are left out on purpose);
+# the host package itself is installed editable on top.
 $(STAMPS)/venv: host/pyproject.toml host/requirements.lock $(STAMPS)/apt
 	@[ -x $(PY) ] || python3 -m venv $(VENV)
-	$(PY) -m pip install -q --disable-pip-version-check -r host/requirements.lock
+	$(PY) -m pip install -q --disable-pip-version-check --no-deps -r host/requirements.lock
 	$(PY) -m pip install -q --disable-pip-version-check --no-deps -e host
 	@mkdir -p $(@D) && touch $@
 
