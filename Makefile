@@ -66,6 +66,7 @@ setup: $(STAMPS)/apt $(STAMPS)/venv
 -include firmware/boards/sitl/sitl.mk
 -include firmware/boards/stm32f4/board.mk
 -include tests/fuzz/fuzz.mk
+-include host/bench.mk
 
 # ---- test --------------------------------------------------------------------
 # pytest's exit code 5 (no tests collected) is a failure here: a test command

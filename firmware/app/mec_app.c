@@ -15,18 +15,21 @@
 #include "mecanum/mec_fix.h"
 
 const mec_app_param_desc_t mec_app_param_table[MEC_APP_PARAM_COUNT] = {
-    {"WDG_TIMEOUT_MS", 10, 60000, 500},
-    {"WDG_ACTION", 0, 1, MEC_APP_WDG_STOP},
-    {"STOP_DEC_MM_S2", 50, 20000, 2000},
-    {"STOP_DEC_MRAD_S2", 50, 100000, 8000},
-    {"TELEOP_RAMP_MS", 10, 5000, 200},
-    {"TELEOP_MAX_MM_S", 1, 10000, 2000},
-    {"TELEOP_MAX_MRAD", 1, 50000, 6000},
-    {"TLM_HB_HZ", 0, 1000, 2},
-    {"TLM_POSE_HZ", 0, 1000, 50},
-    {"TLM_WHEEL_HZ", 0, 1000, 20},
-    {"TLM_TRAJ_HZ", 0, 1000, 50},
-    {"TRACK_ERR_MM", 1, 10000, 100},
+    {"WDG_TIMEOUT_MS", 10, 60000, 500, "ms"},
+    {"WDG_ACTION", 0, 1, MEC_APP_WDG_STOP, "enum"},
+    {"STOP_DEC_MM_S2", 50, 20000, 2000, "mm/s^2"},
+    {"STOP_DEC_MRAD_S2", 50, 100000, 8000, "mrad/s^2"},
+    {"TELEOP_RAMP_MS", 10, 5000, 200, "ms"},
+    {"TELEOP_MAX_MM_S", 1, 10000, 2000, "mm/s"},
+    {"TELEOP_MAX_MRAD", 1, 50000, 6000, "mrad/s"},
+    {"TLM_HB_HZ", 0, 1000, 2, "Hz"},
+    {"TLM_POSE_HZ", 0, 1000, 50, "Hz"},
+    {"TLM_WHEEL_HZ", 0, 1000, 20, "Hz"},
+    {"TLM_TRAJ_HZ", 0, 1000, 50, "Hz"},
+    {"TRACK_ERR_MM", 1, 10000, 100, "mm"},
+    /* 50 mm / 0.1 rad: well above odometry's drift over a hold, well below a misplaced run */
+    {"START_TOL_MM", 1, 100000, 50, "mm"},
+    {"START_TOL_MRAD", 1, 3142, 100, "mrad"},
 };
 
 enum {
@@ -400,6 +403,26 @@ static void to_idle(mec_app_t *app)
     app->mode = MEC_APP_IDLE;
 }
 
+/* START_TOL_MM / START_TOL_MRAD: a trajectory that begins away from where odometry puts the
+ * robot would make the reference jump, and the first ticks would drive at full voltage towards
+ * it. The distance is compared as a square first (exact, and keeps the squares below 2^57). */
+static mec_status_t start_pose_check(const mec_app_t *app, const mec_traj_point_t *start)
+{
+    const mec_pose_t *pose = &app->ctl.odom.pose;
+    const int64_t tol_um = (int64_t)app->param[MEC_APP_P_START_TOL_MM] * 1000;
+    const int64_t dx_um = (int64_t)start->x_um - q_to_units(pose->x_q32_m, 32u, 1000000);
+    const int64_t dy_um = (int64_t)start->y_um - q_to_units(pose->y_q32_m, 32u, 1000000);
+    const int64_t dpsi_urad =
+        bangle_to_urad((mec_bangle_t)(urad_to_bangle(start->psi_urad) - mec_pose_heading(pose)));
+    if (abs64(dx_um) > tol_um || abs64(dy_um) > tol_um || dx_um * dx_um + dy_um * dy_um > tol_um * tol_um) {
+        return MEC_ERR_STATE;
+    }
+    if (abs64(dpsi_urad) > (int64_t)app->param[MEC_APP_P_START_TOL_MRAD] * 1000) {
+        return MEC_ERR_STATE;
+    }
+    return MEC_OK;
+}
+
 static mec_status_t start_traj(mec_app_t *app, uint16_t traj_id)
 {
     const mec_traj_point_t *start = NULL;
@@ -414,7 +437,10 @@ static mec_status_t start_traj(mec_app_t *app, uint16_t traj_id)
     if (st != MEC_OK) {
         return st;
     }
-    st = mec_control_start(&app->ctl, start, segs, count, &bad);
+    st = start_pose_check(app, start);
+    if (st == MEC_OK) {
+        st = mec_control_start(&app->ctl, start, segs, count, &bad);
+    }
     if (st != MEC_OK) {
         (void)mec_upload_release(app->upload, traj_id);
         return st;
@@ -654,13 +680,19 @@ mec_status_t mec_app_tick(mec_app_t *app, const uint32_t counts[MEC_WHEELS], mec
     /* Tracking error: the reference of this tick minus the pose odometry has now. */
     if (app->ctl.mode == (int32_t)MEC_CTL_RUN) {
         const mec_pose_t *pose = &app->ctl.odom.pose;
+        mec_traj_ref_t ref;
         int64_t e;
-        e = q_to_units(out->ref.x_q32_m - pose->x_q32_m, 32u, 1000);
+        if (mec_control_reference(&app->ctl, &ref) != MEC_OK) {
+            ref.x_q32_m = pose->x_q32_m; /* restarted since the tick, or the buffer changed: none */
+            ref.y_q32_m = pose->y_q32_m;
+            ref.psi = mec_pose_heading(pose);
+        }
+        e = q_to_units(ref.x_q32_m - pose->x_q32_m, 32u, 1000);
         app->track_err_mm[0] = clamp64(e);
-        e = q_to_units(out->ref.y_q32_m - pose->y_q32_m, 32u, 1000);
+        e = q_to_units(ref.y_q32_m - pose->y_q32_m, 32u, 1000);
         app->track_err_mm[1] = clamp64(e);
         app->track_err_mrad =
-            clamp64(q_to_units(mec_bangle_to_rad_q29((mec_bangle_t)mec_bangle_diff(out->ref.psi, mec_pose_heading(pose))),
+            clamp64(q_to_units(mec_bangle_to_rad_q29((mec_bangle_t)mec_bangle_diff(ref.psi, mec_pose_heading(pose))),
                                29u, 1000));
     } else {
         app->track_err_mm[0] = 0;

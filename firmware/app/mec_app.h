@@ -11,7 +11,11 @@
  *   DISARMED  controller idle, voltages zero. ARM -> IDLE.
  *   IDLE      armed, holding still: the reference holds the pose where the robot stopped and
  *             the wheel-rate loop holds zero rates. START -> RUNNING, TELEOP -> TELEOP,
- *             DISARM -> DISARMED.
+ *             DISARM -> DISARMED. START is refused with MEC_ERR_STATE (the robot does not
+ *             move; the trajectory is released, as for any refused START) when the odometry
+ *             pose is farther than START_TOL_MM from the trajectory's start position, or its
+ *             heading farther than START_TOL_MRAD from the start heading (modulo one turn): the
+ *             reference would otherwise jump and the controller lunge at the first tick.
  *   RUNNING   following a verified trajectory taken from the upload session. PAUSE -> PAUSED,
  *             STOP -> STOPPING, end of the trajectory -> IDLE (the trajectory is released).
  *   PAUSED    a controlled stop from the reference state of the moment (as STOP), the trajectory
@@ -136,7 +140,9 @@ enum mec_app_param_index {
     MEC_APP_P_TLM_WHEEL_HZ = 9,
     MEC_APP_P_TLM_TRAJ_HZ = 10,
     MEC_APP_P_TRACK_ERR_MM = 11,    /* tracking error above this raises the TRACKING limit event */
-    MEC_APP_PARAM_COUNT = 12
+    MEC_APP_P_START_TOL_MM = 12,    /* START: largest distance of the odometry pose from the */
+    MEC_APP_P_START_TOL_MRAD = 13,  /* trajectory's start position / heading (see START) */
+    MEC_APP_PARAM_COUNT = 14
 };
 
 typedef struct mec_app_param_desc {
@@ -144,6 +150,7 @@ typedef struct mec_app_param_desc {
     int32_t min;
     int32_t max;
     int32_t default_value;
+    const char *unit;   /* the unit the name carries ("ms", "Hz", "enum"), for host tools */
 } mec_app_param_desc_t;
 
 extern const mec_app_param_desc_t mec_app_param_table[MEC_APP_PARAM_COUNT];
@@ -203,7 +210,8 @@ mec_status_t mec_app_init(mec_app_t *app, const mec_robot_params_t *params, cons
 
 /*
  * Executes a command (enum mec_app_cmd); traj_id is used by START only. Returns MEC_OK, or
- * MEC_ERR_NULL, MEC_ERR_ARG (unknown command), MEC_ERR_STATE (not allowed in this mode),
+ * MEC_ERR_NULL, MEC_ERR_ARG (unknown command), MEC_ERR_STATE (not allowed in this mode, or a
+ * START whose trajectory begins away from the robot's pose: START_TOL_MM / START_TOL_MRAD),
  * MEC_ERR_PROTO_NOT_READY / MEC_ERR_STATE from mec_upload_take (START), or a trajectory code
  * (START of a trajectory the controller refuses; the trajectory is released). A refusal changes
  * nothing. Repeating the command of the mode one is in (ARM when IDLE, DISARM when DISARMED,

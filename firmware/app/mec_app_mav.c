@@ -177,6 +177,43 @@ static int app_params(mec_app_mav_t *m, const mavlink_message_t *in)
     }
 }
 
+/* MAVProxy (and QGroundControl for a robot it does not know) sends PARAM_SET with param_type
+ * MAV_PARAM_TYPE_REAL32 and the value as the float itself, the "C-cast" form the robot uses for
+ * its int32 parameters anyway. Such a set of an integral float is rewritten here into the
+ * INT32 form both tables accept; any other (a fraction, NaN) stays REAL32 and is refused with
+ * MEC_ERROR_PARAM_TYPE as before. The rewritten copy is encoded on the robot's channel, whose
+ * sequence number is put back, so the outgoing stream has no gap. Returns in or the copy. */
+static const mavlink_message_t *param_set_as_int32(const mec_app_mav_t *m, const mavlink_message_t *in,
+                                                   mavlink_message_t *copy)
+{
+    mavlink_param_set_t p;
+    uint32_t bits;
+    int32_t value = 0;
+    mavlink_status_t *tx;
+    uint8_t seq;
+    if (in->msgid != MAVLINK_MSG_ID_PARAM_SET) {
+        return in;
+    }
+    mavlink_msg_param_set_decode(in, &p);
+    if (p.param_type != (uint8_t)MAV_PARAM_TYPE_REAL32) {
+        return in;
+    }
+    memcpy(&bits, &p.param_value, sizeof bits);
+    if (bits == 0x80000000u) {
+        bits = 0u; /* -0.0 is zero */
+    }
+    if (mec_i32_from_f32(bits, &value) != MEC_OK || mec_f32_from_i32(value) != bits) {
+        return in;
+    }
+    p.param_type = (uint8_t)MAV_PARAM_TYPE_INT32;
+    memcpy(&p.param_value, &bits, sizeof bits);
+    tx = mavlink_get_channel_status(m->link.chan);
+    seq = tx->current_tx_seq;
+    (void)mavlink_msg_param_set_encode_chan(in->sysid, in->compid, m->link.chan, copy, &p);
+    tx->current_tx_seq = seq;
+    return copy;
+}
+
 // ---- receive ---------------------------------------------------------------------------------
 
 static void link_handle(mec_app_mav_t *m, const mavlink_message_t *in);
@@ -221,19 +258,35 @@ static int robot_param_while_moving(mec_app_mav_t *m, const mavlink_message_t *i
     return 0;
 }
 
+/* mec_link numbers the core's table alone (param_count MEC_PARAM_COUNT); the robot's table is
+ * both, the application's parameters after the core's. A client (MAVProxy, QGroundControl)
+ * takes param_count as the length of the whole list, so every PARAM_VALUE mec_link encodes is
+ * encoded again with the total count under the same sequence number (no gap in the stream). */
+static void emit_link(mec_app_mav_t *m, mavlink_message_t *out)
+{
+    if (out->msgid == MAVLINK_MSG_ID_PARAM_VALUE) {
+        mavlink_param_value_t v;
+        mavlink_msg_param_value_decode(out, &v);
+        v.param_count = (uint16_t)(MEC_PARAM_COUNT + MEC_APP_PARAM_COUNT);
+        mavlink_get_channel_status(m->link.chan)->current_tx_seq = out->seq;
+        (void)mavlink_msg_param_value_encode_chan(m->link.system_id, m->link.component_id, m->link.chan, out, &v);
+    }
+    emit(m, out);
+}
+
 static void link_handle(mec_app_mav_t *m, const mavlink_message_t *in)
 {
     mavlink_message_t out;
     const int r = mec_link_mav_handle(&m->link, mec_app_now_ms(m->app), in, &out);
     if (r == 1) {
-        emit(m, &out);
+        emit_link(m, &out);
         if (out.msgid == MAVLINK_MSG_ID_MEC_IDENTITY) {
             mec_link_mav_build_id(&m->link, &out);
             emit(m, &out);
         }
     }
     while (mec_link_mav_poll(&m->link, &out) == 1) {
-        emit(m, &out);
+        emit_link(m, &out);
     }
     if (memcmp(&m->params, &m->app->ctl.params, sizeof m->params) != 0) {
         const mec_status_t st = mec_app_set_robot_params(m->app, &m->params);
@@ -248,10 +301,12 @@ static void link_handle(mec_app_mav_t *m, const mavlink_message_t *in)
 void mec_app_mav_receive(mec_app_mav_t *m, const mavlink_message_t *in)
 {
     mavlink_message_t out;
+    mavlink_message_t as_int32;
     if (m == NULL || in == NULL) {
         return;
     }
     m->rx_messages++;
+    in = param_set_as_int32(m, in, &as_int32);
     switch (in->msgid) {
     case MAVLINK_MSG_ID_MEC_COMMAND: {
         mavlink_mec_command_t c;
@@ -286,6 +341,15 @@ void mec_app_mav_receive(mec_app_mav_t *m, const mavlink_message_t *in)
     default:
         if (app_params(m, in) == 0 && robot_param_while_moving(m, in) == 0) {
             link_handle(m, in);
+            if (in->msgid == MAVLINK_MSG_ID_PARAM_REQUEST_LIST &&
+                targets_us(m, mavlink_msg_param_request_list_get_target_system(in),
+                           mavlink_msg_param_request_list_get_target_component(in))) {
+                /* the list goes on with the application's table (mec_link sent the core's) */
+                uint32_t i;
+                for (i = 0u; i < (uint32_t)MEC_APP_PARAM_COUNT; ++i) {
+                    app_param_value(m, i);
+                }
+            }
         }
         return;
     }
@@ -320,13 +384,15 @@ static void send_pose(mec_app_mav_t *m)
     mavlink_message_t out;
     const mec_odom_t *o = &m->app->ctl.odom;
     const int32_t psi = mec_bangle_to_rad_q29(mec_pose_heading(&o->pose));
+    int32_t vel_q24[MEC_DOF];
+    mec_odom_velocity(o, vel_q24);
     (void)mavlink_msg_mec_pose_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
                                          mec_sat_s32(milli(o->pose.x_q32_m, 32u)),
                                          mec_sat_s32(milli(o->pose.y_q32_m, 32u)));
     emit(m, &out);
     (void)mavlink_msg_mec_heading_vel_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
-                                                sat16(milli(psi, 29u)), sat16(milli(o->vel_q24[0], 24u)),
-                                                sat16(milli(o->vel_q24[1], 24u)), sat16(milli(o->vel_q24[2], 24u)));
+                                                sat16(milli(psi, 29u)), sat16(milli(vel_q24[0], 24u)),
+                                                sat16(milli(vel_q24[1], 24u)), sat16(milli(vel_q24[2], 24u)));
     emit(m, &out);
 }
 

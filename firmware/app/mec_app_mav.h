@@ -9,8 +9,12 @@
  *  - MEC_TELEOP -> mec_app_teleop; a refused one is answered with MEC_EVENT (REFUSED, its code);
  *  - the application's parameters (mec_app.h) in the standard parameter protocol by name
  *    (PARAM_SET, PARAM_REQUEST_READ) with indices MEC_PARAM_COUNT + i, and in MEC_PARAM_GET /
- *    MEC_PARAM_SET by the same indices. PARAM_REQUEST_LIST lists the core's table only
- *    (mec_link streams it; its param_count is MEC_PARAM_COUNT);
+ *    MEC_PARAM_SET by the same indices. PARAM_REQUEST_LIST lists both tables, the core's
+ *    (streamed by mec_link) then the application's; every PARAM_VALUE, whichever table it
+ *    comes from, carries param_count MEC_PARAM_COUNT + MEC_APP_PARAM_COUNT. PARAM_SET takes
+ *    param_type MAV_PARAM_TYPE_INT32 or MAV_PARAM_TYPE_REAL32 (what MAVProxy sends to a robot
+ *    it does not know as PX4): the value is the float itself either way, and must be an
+ *    integer (else MEC_ERROR_PARAM_TYPE);
  *  - robot parameters set through mec_link (a shadow copy) are applied to the controller with
  *    mec_app_set_robot_params after each message; a change refused there (robot moving, or the
  *    odometry refusing it) is undone in the shadow and reported with MEC_EVENT (REFUSED);

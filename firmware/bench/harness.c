@@ -6,6 +6,8 @@
  *   bench_setup()  mec_control_init + mec_control_start; returns 0 or the core's status
  *   bench_plant()  advances the encoders at the last tick's reference rates (not counted)
  *   bench_tick()   one mec_control_tick; returns the active segment index, or its status
+ *   bench_snapshot()  one mec_control_snapshot of the last tick (telemetry; counted apart from
+ *                  the tick); returns its status
  * bench_last_flags holds the tick's flags (enum mec_ctl_flags); bench_controller_bytes is
  * sizeof(mec_ctl_t).
  */
@@ -22,6 +24,7 @@ static const mec_traj_segment_t bench_segs[BENCH_TRAJ_SEGMENTS] = BENCH_TRAJ_SEG
 static mec_ctl_t bench_ctl;
 static mec_ctl_input_t bench_in;
 static mec_ctl_output_t bench_out;
+static mec_ctl_snapshot_t bench_snap;
 static bench_plant_t bench_plant_state;
 
 uint32_t bench_last_flags;
@@ -63,4 +66,9 @@ BENCH_API int32_t bench_tick(void)
     const mec_status_t st = mec_control_tick(&bench_ctl, &bench_in, &bench_out);
     bench_last_flags = bench_out.flags;
     return st != MEC_OK ? st : (int32_t)bench_ctl.traj.index;
+}
+
+BENCH_API int32_t bench_snapshot(void)
+{
+    return mec_control_snapshot(&bench_ctl, &bench_snap);
 }

@@ -262,5 +262,27 @@
       <field type="uint16_t" name="index">Parameter index.</field>
       <field type="uint16_t" name="error" enum="MEC_ERROR">0, or why the request was refused.</field>
     </message>
+    <!-- ==== plant link (QEMU board only: a host-side plant serves the motors and encoders; serial
+         only, no twin in mecanum.dbc: the QEMU machine has no CAN; docs/board-stm32f4.md) ==== -->
+    <message id="44050" name="MEC_PLANT_COUNTS">
+      <description>Lockstep plant link of the QEMU image: the host-side plant's encoder counters before control tick `tick`. The image runs exactly one control tick on them and answers MEC_PLANT_DRIVE; from the first one on it runs ticks on these only (the plant is its clock). A robot with encoders ignores it.</description>
+      <field type="uint8_t" name="target_system">System id of the robot.</field>
+      <field type="uint8_t" name="target_component">Component id of the robot.</field>
+      <field type="uint32_t" name="tick">Plant steps done so far (the tick these counts belong to), from 0.</field>
+      <field type="uint32_t" name="count_1">Counter of wheel 1, wrapping at the robot's encoder width (ENC_BITS).</field>
+      <field type="uint32_t" name="count_2">Counter of wheel 2.</field>
+      <field type="uint32_t" name="count_3">Counter of wheel 3.</field>
+      <field type="uint32_t" name="count_4">Counter of wheel 4.</field>
+    </message>
+    <message id="44051" name="MEC_PLANT_DRIVE">
+      <description>Answer to MEC_PLANT_COUNTS after the control tick ran: the motor drive the plant holds for the next step, U_i = supply * duty_i / 65536 while armed, 0 otherwise.</description>
+      <field type="uint32_t" name="tick">The tick of the MEC_PLANT_COUNTS answered.</field>
+      <field type="int32_t" name="duty_1">PWM duty of wheel 1 in Q16 (65536 = full supply forward), as the HAL applies it (clamped to +-65536).</field>
+      <field type="int32_t" name="duty_2">PWM duty of wheel 2 in Q16.</field>
+      <field type="int32_t" name="duty_3">PWM duty of wheel 3 in Q16.</field>
+      <field type="int32_t" name="duty_4">PWM duty of wheel 4 in Q16.</field>
+      <field type="uint8_t" name="armed">1 while the motor outputs are armed, else 0 (the duties are then 0).</field>
+      <field type="uint8_t" name="mode" enum="MEC_MODE">Mode after the tick.</field>
+    </message>
   </messages>
 </mavlink>

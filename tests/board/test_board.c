@@ -178,6 +178,9 @@ static void test_encoder_wrap_at_the_boundary(void **state)
     (void)state;
     mec_board_t b = mec_board;
     if (!is_robot()) {
+        /* the plant link serves the robot's width */
+        assert_int_equal(mec_board_encoder_bits(&b), 16u);
+        b.plant_link = 0u;
         assert_int_equal(mec_board_encoder_bits(&b), 32u); /* no encoders: no constraint */
         b.encoders[0].timer = 3u;
     }
@@ -267,6 +270,32 @@ static void test_refusals_common(void **state)
     b = mec_board; b.sysclk_hz = 200000000u; expect(&b, MEC_ERR_BOARD_CLOCK);
 }
 
+/* A plant link is the only source of the counters and the drive: with encoder or motor
+ * hardware as well, or a width the odometry does not have, the table is refused. */
+static void test_plant_link(void **state)
+{
+    (void)state;
+    mec_board_t b = mec_board;
+    if (is_robot()) {
+        assert_int_equal(b.plant_link, 0u);
+        b.plant_link = 1u;
+        b.plant_encoder_bits = 16u;
+        expect(&b, MEC_ERR_BOARD_PLANT); /* the robot has encoders and motors */
+        return;
+    }
+    assert_int_equal(b.plant_link, 1u);
+    assert_int_equal(b.plant_encoder_bits, 16u);
+    assert_int_equal(mec_board_encoder_mask(&b), 0xFFFFu);
+    b.plant_encoder_bits = 32u;
+    assert_int_equal(mec_board_validate(&b), MEC_OK);
+    assert_int_equal(mec_board_encoder_bits(&b), 32u);
+    b = mec_board; b.plant_encoder_bits = 24u; expect(&b, MEC_ERR_BOARD_PLANT);
+    b = mec_board; b.plant_link = 2u; expect(&b, MEC_ERR_BOARD_PLANT);
+    b = mec_board; b.encoders[0].timer = 3u; b.encoders[0].a = (mec_board_pin_t){ 0u, 6u, 2u };
+    b.encoders[0].b = (mec_board_pin_t){ 0u, 7u, 2u }; expect(&b, MEC_ERR_BOARD_PLANT);
+    b = mec_board; b.motors[0].drive = MEC_BOARD_DRIVE_PWM_DIR; expect(&b, MEC_ERR_BOARD_PLANT);
+}
+
 static void test_refusals_robot(void **state)
 {
     (void)state;
@@ -318,6 +347,7 @@ int main(void)
         cmocka_unit_test(test_encoder_wrap_at_the_boundary),
         cmocka_unit_test(test_refusals_common),
         cmocka_unit_test(test_refusals_robot),
+        cmocka_unit_test(test_plant_link),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

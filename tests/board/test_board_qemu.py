@@ -3,7 +3,9 @@ over its USART1: a HEARTBEAT arrives unasked, MEC_COMMAND(IDENTIFY) is answered 
 MEC_IDENTITY and MEC_BUILD_ID that match the image header, and a parameter read answers with
 the parameter table's default.
 
-Skipped only when qemu-system-arm is not installed. Bounded to 25 s of wall time.
+Skipped only when qemu-system-arm is not installed. Bounded to 25 s of wall time each; the plant
+link (MEC_PLANT_COUNTS / MEC_PLANT_DRIVE) is checked frame by frame here, the lockstep runs in
+tests/hil/.
 """
 from __future__ import annotations
 
@@ -116,3 +118,67 @@ def test_arm_and_disarm_through_the_application(qemu):
             acks = [m.to_dict() for m in qemu.got if m.get_type() == "MEC_COMMAND_ACK" and m.command == cmd]
             ack = acks[0] if acks else None
         assert ack is not None and (ack["error"], ack["mode"]) == (0, mode), ack
+
+
+def _plant_counts(codec, tick, counts, system=1):
+    return codec.encode("MEC_PLANT_COUNTS", {"target_system": system, "target_component": 1, "tick": tick,
+                                             "count_1": counts[0], "count_2": counts[1], "count_3": counts[2],
+                                             "count_4": counts[3]})
+
+
+def _drives(qemu):
+    return [m for m in qemu.got if m.get_type() == "MEC_PLANT_DRIVE"]
+
+
+def _wait_drives(qemu, n, timeout_s):
+    deadline = time.monotonic() + timeout_s
+    while len(_drives(qemu)) < n and time.monotonic() < deadline:
+        try:
+            qemu.wait_for({"MEC_PLANT_DRIVE"}, 0.2)
+        except AssertionError:
+            pass
+    return _drives(qemu)
+
+
+def test_plant_link_runs_one_tick_per_counts_message(qemu):
+    """The plant link (board_qemu.c plant_link): each MEC_PLANT_COUNTS runs exactly one tick and
+    is answered by MEC_PLANT_DRIVE of the same tick; a repeated tick is answered again with the
+    same frame, not run again; one addressed to another system is ignored; from the first one on
+    the plant is the clock (no tick, hence no telemetry, without it); the counters it brings are
+    the encoders the application reads (MEC_WHEEL_COUNT)."""
+    from mecanum.link.mavlink import MavlinkCodec
+    qemu.wait_for({"HEARTBEAT"}, 10.0)
+    codec = MavlinkCodec()
+    qemu.got.clear()
+    qemu.send(_plant_counts(codec, 0, (5, 6, 7, 8)))
+    d = _wait_drives(qemu, 1, 8.0)
+    assert len(d) == 1 and d[0].tick == 0 and d[0].armed == 0 and d[0].mode == 0
+    assert (d[0].duty_1, d[0].duty_2, d[0].duty_3, d[0].duty_4) == (0, 0, 0, 0)
+    raw0 = d[0].get_msgbuf()
+    qemu.send(_plant_counts(codec, 0, (5, 6, 7, 8)))            # the same tick again
+    qemu.send(_plant_counts(codec, 1, (9, 9, 9, 9), system=7))  # not ours
+    d = _wait_drives(qemu, 2, 8.0)
+    assert len(d) == 2 and d[1].get_msgbuf() == raw0
+    # the plant stopped: time stands still, nothing more arrives
+    qemu.got.clear()
+    time.sleep(1.0)
+    try:
+        qemu.wait_for({"HEARTBEAT"}, 0.5)
+        pytest.fail("a heartbeat without a plant tick: the tick timer still runs the loop")
+    except AssertionError as exc:
+        assert "no ['HEARTBEAT']" in str(exc)
+    # 500 more ticks (heartbeat at 2 Hz, wheel telemetry at 20 Hz: both are due), each
+    # answered with its own number; the counters are the encoders the application reads
+    for k in range(1, 501):
+        qemu.send(_plant_counts(codec, k, (5 + k, 6, 7, 8)))
+        if k % 50 == 0:
+            _wait_drives(qemu, k, 8.0)
+    d = _wait_drives(qemu, 500, 8.0)
+    assert [m.tick for m in d] == list(range(1, 501))
+    assert any(m.get_type() == "HEARTBEAT" for m in qemu.got)
+    wheel = {}
+    for m in qemu.got:
+        if m.get_type() == "MEC_WHEEL_COUNT":
+            wheel.setdefault(m.wheel, set()).add(m.count)
+    assert wheel[2] == {6} and wheel[3] == {7} and wheel[4] == {8}, wheel
+    assert len(wheel[1]) >= 5 and all(6 <= c <= 505 for c in wheel[1]), wheel[1]

@@ -28,10 +28,66 @@ def test_tick_counts_and_segment_switches() -> None:
     steady = [c for k, c in enumerate(stats.counts) if k not in stats.switch_ticks]
     assert stats.steady_max() == max(steady)
     assert stats.maximum == max(stats.counts) and min(stats.counts) <= stats.median
-    # Every stage runs inside the tick; the flat profile of a steady tick adds up to it.
+    # Every stage runs inside the tick (the saturation only above the limit, the separate
+    # torque and motor-law stages only for a geometry without the fused matrices); the flat
+    # profile of a steady tick adds up to it.
+    conditional = {"mec_alloc_saturate", "mec_alloc_torques", "mec_alloc_voltages"}
     for name, counts in stats.stages.items():
-        assert all(0 < c < t for c, t in zip(counts, stats.counts)), name
+        assert all(0 <= c < t for c, t in zip(counts, stats.counts)), name
+        if name not in conditional:
+            assert all(c > 0 for c in counts), name
     assert sum(stats.flat.values()) == sum(steady)
+
+
+def test_snapshot_is_counted_apart_and_changes_no_tick() -> None:
+    """The telemetry snapshot reads the controller only: the tick counts are the same with and
+    without it, and its own count is there, non-zero, at the telemetry rate."""
+    ticks = 45
+    plain = firmware.measure_ticks(FIXED_M4, "cortex-m4", firmware.FIXED_TICK, (), ticks)
+    snap = firmware.measure_ticks(FIXED_M4, "cortex-m4", firmware.FIXED_TICK, (), ticks, snapshot=True)
+    assert plain.counts == snap.counts
+    assert not plain.snapshots
+    assert len(snap.snapshots) == len(range(0, ticks, firmware.TICK_HZ // firmware.TELEMETRY_HZ))
+    assert all(c > 100 for c in snap.snapshots)
+    assert snap.snapshot_per_tick() > 0
+
+
+def _state(runner: ArmRunner) -> tuple[bytes, bytes, bytes]:
+    """The harness's output, controller and snapshot, with the controller's pointer to the
+    segment buffer (an address of that image) and the snapshot's padding blanked."""
+    segs = runner.symbol("bench_segs").address
+    ctl = bytearray(runner.read_symbol("bench_ctl"))
+    for off in range(0, len(ctl) - 3, 4):
+        if int.from_bytes(ctl[off:off + 4], "little") == segs:
+            ctl[off:off + 4] = b"\0\0\0\0"
+    snap = bytearray(runner.read_symbol("bench_snap"))
+    # the snapshot starts with mec_traj_ref_t: 44 bytes of fields, padded to 48 (its int64
+    # members align it to 8); the padding holds whatever the stack had
+    snap[44:48] = b"\0\0\0\0"
+    return runner.read_symbol("bench_out"), bytes(ctl), bytes(snap)
+
+
+def test_fixed_images_are_bit_identical_across_cpus() -> None:
+    """The benchmark run on Cortex-M0+, M3 and M4 (each with its own multiply paths: 16-bit
+    limbs on the M0+, SMLAL on the M3, SMMLAR/SMMULR on the M4): the same tick outputs, the same
+    controller state and the same telemetry snapshots, bit for bit, through segment switches and
+    saturation."""
+    runners = {}
+    for cpu in firmware.CPUS:
+        elf = ROOT / "build" / "bench" / "elf" / cpu / "fixed.elf"
+        if not elf.is_file():
+            pytest.fail(f"{elf} is missing: run `make bench-test-images`")
+        runners[cpu] = ArmRunner(elf, cpu)
+        assert runners[cpu].call("bench_setup", count=False, instruction_limit=firmware.SETUP_LIMIT).r0_signed == 0
+    ticks = 2 * SEGMENT_US // 1000 + 30
+    for k in range(ticks):
+        states = []
+        for r in runners.values():
+            r.call("bench_plant", count=False)
+            assert r.call("bench_tick", count=False).r0_signed >= 0
+            assert r.call("bench_snapshot", count=False).r0_signed == 0
+            states.append(_state(r))
+        assert all(st == states[0] for st in states[1:]), f"tick {k}"
 
 
 def test_tick_count_is_the_tick_function_alone() -> None:
@@ -128,7 +184,9 @@ def test_firmware_figures_file_is_complete(tmp_path: Path, capsys: pytest.Captur
     names = {f.name for f in figures}
     for cpu, limit in firmware.TICK_TARGETS.items():
         for what in ("fixed-point tick, median", "fixed-point tick, max", "float tick, median",
-                     "core flash (.text+.rodata)", "core RAM (.data+.bss)", "controller struct"):
+                     "core flash (.text+.rodata)", "core RAM (.data+.bss)", "controller struct",
+                     "telemetry snapshot, median per call", "telemetry snapshot, max per call",
+                     f"telemetry snapshot at {firmware.TELEMETRY_HZ} Hz, per {firmware.TICK_HZ} Hz tick"):
             assert f"{cpu} {what}" in names
         median = next(f for f in figures if f.name == f"{cpu} fixed-point tick, median")
         assert median.limit == limit and median.passed == (median.value <= limit)

@@ -83,14 +83,17 @@ def run(ctl, params, start, arr, count, total_us, check):
     assert st_ == LIB.MEC_OK, f"{fwp.error_name(CORE, st_)} at segment {bad[0]}"
     inp = FFI.new("mec_ctl_input_t *")
     out = FFI.new("mec_ctl_output_t *")
+    snap = FFI.new("mec_ctl_snapshot_t *")
     n_ticks = total_us // params["control_period_us"]
     for _ in range(n_ticks):
         assert LIB.mec_control_tick(ctl, inp, out) == LIB.MEC_OK
-        check(out)
+        # the telemetry of the tick (reference, body-frame reference) comes from the snapshot
+        assert LIB.mec_control_snapshot(ctl, snap) == LIB.MEC_OK
+        check(out, snap)
 
 
-def decoded_ref(out):
-    r = out.ref
+def decoded_ref(snap):
+    r = snap.ref
     psi = bangle_to_rad(r.psi)
     qd = np.array([r.vx_q24_m_s / 2**24, r.vy_q24_m_s / 2**24, r.omega_q24_rad_s / 2**24])
     qdd = np.array([r.ax_q20_m_s2 / 2**20, r.ay_q20_m_s2 / 2**20, r.alpha_q20_rad_s2 / 2**20])
@@ -112,11 +115,11 @@ def test_tick_rates_and_voltages_at_any_heading_and_1_km(seed):
     P = np.eye(4) - np.outer(n, n)
     stats = {"rate": 0.0, "volt": 0.0, "nu": 0.0, "unsat": 0, "sat": 0, "r": 0.0}
 
-    def check(out):
-        psi, qd, qdd, pos = decoded_ref(out)
+    def check(out, snap):
+        psi, qd, qdd, pos = decoded_ref(snap)
         stats["r"] = max(stats["r"], math.hypot(*pos))
         ff = allocation.feedforward(robot, psi, qd, qdd)
-        nu = np.array([out.nu_ref.vx_q24_m_s, out.nu_ref.vy_q24_m_s, out.nu_ref.omega_q24_rad_s], float) / 2**24
+        nu = np.array([snap.nu_ref.vx_q24_m_s, snap.nu_ref.vy_q24_m_s, snap.nu_ref.omega_q24_rad_s], float) / 2**24
         stats["nu"] = max(stats["nu"], np.max(np.abs(nu - ff.nu)))
         rate = np.array(list(out.rate_ref_q16), float) / 2**16
         stats["rate"] = max(stats["rate"], np.max(np.abs(rate - ff.phi_dot_rad_s)))
@@ -344,27 +347,45 @@ def test_saturation_with_a_limit_at_or_below_zero_gives_zero_and_both_flags():
         assert flags == LIB.MEC_ALLOC_SAT_NULL | LIB.MEC_ALLOC_SAT_SCALED
 
 
-def test_slip_flag_follows_the_residual_and_its_threshold():
-    """A wheel that turns on its own (slip) sets the flag once |n . phi_dot| passes the
-    threshold; a rigid motion of the same size does not."""
+def test_slip_flag_follows_the_filtered_residual_and_its_threshold():
+    """The per-step residual n . phi_dot (snapshot) is exact; the tick's slip output is its
+    low-pass y += (r - y) / 2^shift, and the flag follows |y| against the threshold: a wheel
+    that turns on its own sets it once the filter has passed the threshold; a rigid motion
+    of the same size never does."""
     thr_mrad_s = 2000
     params = profile_params("kit-100mm", slip_threshold_mrad_s=thr_mrad_s, encoder_bits=32)
     robot = fwp.params_to_robot(CORE, params)
     ctl = controller(params)
     inp = FFI.new("mec_ctl_input_t *")
     out = FFI.new("mec_ctl_output_t *")
+    snap = FFI.new("mec_ctl_snapshot_t *")
     cpr, dt = params["encoder_cpr"], params["control_period_us"] * 1e-6
     n = np.array(list(ctl.geom.null_q30), float) / 2**30
+    shift = LIB.MEC_CTL_SLIP_FILTER_SHIFT
     counts = np.zeros(4, np.int64)
     per_count = 2 * math.pi / cpr / dt          # rad/s per count per tick
     rigid = np.rint(robot.K @ np.array([1.5, -0.7, 4.0]) / per_count).astype(np.int64)
-    for k, (delta, expect) in enumerate([(rigid, False), (np.array([40, 0, 0, 0]), True),
-                                         (np.array([3, 0, 0, 0]), False)]):
+    filt = 0.0
+    seen = []
+    slip_counts = int(math.ceil(3 * thr_mrad_s * 1e-3 / (abs(n[0]) * per_count)))
+    for k in range(120):
+        # a rigid motion first, then wheel 1 slipping by three times the threshold, then rigid
+        delta = rigid + (np.array([slip_counts, 0, 0, 0]) if 30 <= k < 70 else 0)
         counts += delta
         for i in range(4):
             inp.enc_counts[i] = int(counts[i]) % 2**32
         assert LIB.mec_control_tick(ctl, inp, out) == LIB.MEC_OK
+        assert LIB.mec_control_snapshot(ctl, snap) == LIB.MEC_OK
         residual = float(delta @ n) * per_count
-        assert abs(out.slip_q16_rad_s / 2**16 - residual) <= TOL_RATE_RAD_S
-        assert bool(out.flags & LIB.MEC_CTL_FLAG_SLIP) == expect, (k, residual)
-        assert (abs(residual) > thr_mrad_s * 1e-3) == expect
+        assert abs(snap.slip_step_q16_rad_s / 2**16 - residual) <= TOL_RATE_RAD_S
+        filt += (residual - filt) / 2**shift
+        # the filter's own rounding adds at most half a unit per step: 8 units of Q16
+        assert abs(out.slip_q16_rad_s / 2**16 - filt) <= TOL_RATE_RAD_S + 8 / 2**16
+        flag = bool(out.flags & LIB.MEC_CTL_FLAG_SLIP)
+        if abs(filt) > thr_mrad_s * 1e-3 + 1e-3:
+            assert flag, (k, filt)
+        elif abs(filt) < thr_mrad_s * 1e-3 - 1e-3:
+            assert not flag, (k, filt)
+        seen.append(flag)
+    assert not any(seen[:30]) and any(seen[30:70])
+    assert not seen[-1]

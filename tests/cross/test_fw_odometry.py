@@ -224,7 +224,9 @@ def test_one_step_velocity_and_slip_outputs(delta):
     dt = params["control_period_us"] * 1e-6
     rate = np.array(delta, float) * (2 * math.pi / params["encoder_cpr"]) / dt
     nu = np.linalg.pinv(fx.robot.K) @ rate
-    got = np.array(list(odom.vel_q24), float) / 2**24
+    vel = FFI.new("int32_t[3]")
+    LIB.mec_odom_velocity(odom, vel)
+    got = np.array(list(vel), float) / 2**24
     assert np.max(np.abs(got - nu)) <= 1e-6
     n = np.array(list(fx.geom.null_q30), float) / 2**30
-    assert abs(odom.slip_q16_rad_s / 2**16 - rate @ n) <= 1e-4
+    assert abs(LIB.mec_odom_slip(odom) / 2**16 - rate @ n) <= 1e-4

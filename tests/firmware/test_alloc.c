@@ -12,6 +12,7 @@
 #include <cmocka.h>
 
 #include "mecanum/mec_alloc.h"
+#include "mecanum/mec_control.h"
 #include "test_geometry_model.h"
 
 static uint64_t rng = 0x13198A2E03707344u;
@@ -35,10 +36,11 @@ static void check_feedforward(robot_fn robot, const char *name)
     mec_robot_params_t p;
     mec_geom_t g;
     model_t md;
-    double max_m = 0, max_u = 0;
+    double max_m = 0, max_u = 0, max_f = 0;
     int t;
     robot(&p);
     assert_int_equal(mec_geom_compute(&p, &g), MEC_OK);
+    assert_int_equal(g.ffv_fused, 1);
     model_build(&p, &md);
     for (t = 0; t < 20000; ++t) {
         const double sp = fabs(urand(3.0));
@@ -48,7 +50,7 @@ static void check_feedforward(robot_fn robot, const char *name)
         double torque[4], volt[4];
         mec_body_vel_t v;
         mec_body_acc_t a;
-        int32_t rate[4], m16[4], u16[4];
+        int32_t rate[4], m16[4], u16[4], f16[4];
         int i;
         v.vx_q24_m_s = q(nu[0], 24);
         v.vy_q24_m_s = q(nu[1], 24);
@@ -66,19 +68,78 @@ static void check_feedforward(robot_fn robot, const char *name)
         mec_kin_inverse(&g, &v, rate);
         mec_alloc_torques(&g, &v, &a, m16);
         mec_alloc_voltages(&g, m16, rate, u16);
+        mec_alloc_ff_voltages(&g, &v, &a, rate, f16);
         for (i = 0; i < 4; ++i) {
             max_m = fmax(max_m, fabs(m16[i] / 1048576.0 - torque[i]));
             max_u = fmax(max_u, fabs(u16[i] / 65536.0 - volt[i]));
+            max_f = fmax(max_f, fabs(f16[i] / 65536.0 - volt[i]));
         }
     }
-    print_message("%s: max |torque error| %.3g N m, max |voltage error| %.3g V\n", name, max_m, max_u);
+    print_message("%s: max |torque error| %.3g N m, max |voltage error| %.3g V, fused %.3g V\n", name, max_m, max_u,
+                  max_f);
     assert_true(max_u < 1e-3); /* the requirement: 1 mV */
+    assert_true(max_f < 1e-3);
     assert_true(max_m < 2e-6);
 }
 
 static void test_ff_thesis(void **s) { (void)s; check_feedforward(robot_thesis, "thesis"); }
 static void test_ff_kit(void **s) { (void)s; check_feedforward(robot_kit, "kit"); }
 static void test_ff_general(void **s) { (void)s; check_feedforward(robot_general, "general"); }
+
+/*
+ * A heavy robot on weak motors: 1 / C_u times the feedforward no longer fits the fused
+ * matrices' bounds, so the geometry leaves them zero (ffv_fused = 0) and the tick takes the
+ * torque-then-voltage path; the robot itself stays valid.
+ */
+static void test_ff_not_fused(void **state)
+{
+    mec_robot_params_t p;
+    mec_geom_t g;
+    int i, j;
+    (void)state;
+    robot_kit(&p);
+    p.mass_body_mg = 100000000;      /* 100 kg: about 10 N m per m/s^2 at the 0.4 m wheels */
+    p.wheel_radius_um = 400000;
+    p.motor_torque_stall_unm = 1000; /* 1 mN m stall, 12 V, N = 30: C_u = 2.5e-3 N m/V */
+    p.motor_torque_nom_unm = 250;
+    assert_int_equal(mec_geom_compute(&p, &g), MEC_OK);
+    assert_int_equal(g.ffv_fused, 0);
+    for (i = 0; i < 4; ++i) {
+        for (j = 0; j < MEC_FFV_COLS; ++j) assert_int_equal(g.ffv_q[i][j], 0);
+    }
+    /* the tick of such a robot: its feedforward is the torques then the motor law, of the
+     * body-frame reference the snapshot reports */
+    {
+        mec_ctl_t ctl;
+        mec_pose_t pose = {0, 0, 0};
+        uint32_t counts[4] = {0, 0, 0, 0};
+        mec_traj_point_t start;
+        mec_traj_segment_t seg;
+        mec_ctl_input_t in;
+        mec_ctl_output_t out;
+        mec_ctl_snapshot_t snap;
+        int32_t torque[4], volt[4];
+        int t;
+        memset(&start, 0, sizeof start);
+        memset(&seg, 0, sizeof seg);
+        seg.duration_us = 100000;
+        seg.end.x_um = 1000;
+        seg.end.vx_um_s = 20000;
+        seg.end.omega_urad_s = 200000;
+        seg.end.psi_urad = 10000;
+        assert_int_equal(mec_control_init(&ctl, &p, &pose, counts), MEC_OK);
+        assert_int_equal(mec_control_start(&ctl, &start, &seg, 1u, NULL), MEC_OK);
+        memset(&in, 0, sizeof in);
+        for (t = 0; t < 60; ++t) {
+            assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+            assert_int_equal(mec_control_snapshot(&ctl, &snap), MEC_OK);
+            mec_alloc_torques(&ctl.geom, &snap.nu_ref, &snap.acc_ref, torque);
+            mec_alloc_voltages(&ctl.geom, torque, out.rate_ref_q16, volt);
+            assert_memory_equal(out.volt_ff_q16, volt, sizeof volt);
+        }
+        assert_true(volt[0] != 0);
+    }
+}
 
 /* Independent of the model's allocation formula: the torques for a pure forward acceleration,
  * mapped back through K^T, give the rigid-body generalized force of the conventions. */
@@ -226,6 +287,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_ff_thesis),   cmocka_unit_test(test_ff_kit),     cmocka_unit_test(test_ff_general),
+        cmocka_unit_test(test_ff_not_fused),
         cmocka_unit_test(test_generalized_force), cmocka_unit_test(test_sat_thesis), cmocka_unit_test(test_sat_general),
         cmocka_unit_test(test_sat_edges),
     };

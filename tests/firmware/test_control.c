@@ -386,9 +386,17 @@ static void test_deterministic_and_stop(void **state)
         assert_int_equal(mec_control_tick(&b, &in, &ob), MEC_OK);
         assert_memory_equal(oa.volt_q16, ob.volt_q16, sizeof oa.volt_q16);
         assert_memory_equal(oa.rate_ref_q16, ob.rate_ref_q16, sizeof oa.rate_ref_q16);
-        assert_memory_equal(oa.torque_ff_q20, ob.torque_ff_q20, sizeof oa.torque_ff_q20);
-        assert_true(oa.ref.x_q32_m == ob.ref.x_q32_m);
-        assert_true(oa.ref.psi == ob.ref.psi);
+        {
+            /* the telemetry of both, from the coefficients each has (recomputed from the
+             * segments after a switch without a cache): the same bits */
+            mec_ctl_snapshot_t sa, sb;
+            assert_int_equal(mec_control_snapshot(&a, &sa), MEC_OK);
+            assert_int_equal(mec_control_snapshot(&b, &sb), MEC_OK);
+            assert_memory_equal(sa.torque_ff_q20, sb.torque_ff_q20, sizeof sa.torque_ff_q20);
+            assert_true(sa.ref.x_q32_m == sb.ref.x_q32_m);
+            assert_true(sa.ref.y_q32_m == sb.ref.y_q32_m);
+            assert_true(sa.ref.psi == sb.ref.psi);
+        }
         assert_int_equal(oa.flags, ob.flags);
         for (i = 0; i < 4; ++i) u[i] = oa.volt_q16[i] / 65536.0;
         plant_step(&pl, u, 1e-3);
@@ -419,6 +427,252 @@ static int64_t ref_round(int64_t x, int n, int64_t lo, int64_t hi)
     int64_t q = y / d;
     if ((y % d != 0) && (y < 0)) q -= 1;
     return (q < lo) ? lo : (q > hi) ? hi : q;
+}
+
+/* (c x + s y, c y - s x) rounded to nearest (ties up) and saturated: the world-to-body
+ * rotation by its definition, in 64-bit arithmetic */
+static void ref_rot_minus(int32_t c, int32_t s, int32_t x, int32_t y, int32_t *bx, int32_t *by)
+{
+    *bx = (int32_t)ref_round((int64_t)c * x + (int64_t)s * y, 30, INT32_MIN, INT32_MAX);
+    *by = (int32_t)ref_round((int64_t)c * y - (int64_t)s * x, 30, INT32_MIN, INT32_MAX);
+}
+
+/*
+ * The snapshot reports what the tick used to output, bit for bit: the reference from
+ * mec_traj_eval on the trajectory as it was before the tick, its rotation to body axes with
+ * sin/cos of the reference heading, the torques of mec_alloc_torques; the odometry step's
+ * velocity and slip against K^+ and n applied to the measured rates. Cached and uncached
+ * trajectories (after a switch the uncached one recomputes the segment left), then idle.
+ */
+static void test_snapshot_matches_tick(void **state)
+{
+    mec_robot_params_t p;
+    mec_traj_coef_t cache[3];
+    mec_traj_point_t start;
+    mec_traj_segment_t segs[3];
+    int cached;
+    (void)state;
+    robot_general(&p);
+    for (cached = 0; cached < 2; ++cached) {
+        mec_ctl_t ctl;
+        plant_t pl;
+        mec_ctl_snapshot_t snap;
+        int t;
+        int checked = 0;
+        const int n = make_traj(&start, segs, 1.2, 2.0);
+        make_ctl(&ctl, &p, &pl);
+        assert_int_equal(mec_control_snapshot(&ctl, &snap), MEC_ERR_STATE); /* no tick yet */
+        if (cached) {
+            assert_int_equal(mec_control_start_cached(&ctl, &start, segs, (uint32_t)n, cache, NULL), MEC_OK);
+        } else {
+            assert_int_equal(mec_control_start(&ctl, &start, segs, (uint32_t)n, NULL), MEC_OK);
+        }
+        for (t = 0; t < 3100; ++t) {
+            mec_ctl_input_t in;
+            mec_ctl_output_t out;
+            mec_traj_t before = ctl.traj;
+            mec_traj_ref_t want;
+            mec_body_vel_t nu;
+            mec_body_acc_t acc;
+            int32_t s30, c30, torque[4], vel[3];
+            double u[4];
+            double rate[4], slip = 0.0;
+            int i, k;
+            mec_traj_eval(&before, &want);
+            plant_counts(&pl, in.enc_counts, 32);
+            assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+            for (i = 0; i < 4; ++i) u[i] = out.volt_q16[i] / 65536.0;
+            plant_step(&pl, u, 1e-3);
+            /* every tick near a segment switch, a sample elsewhere (a recomputed segment costs) */
+            if ((t % 97 != 0) && ((t % 1000) > 2) && ((t % 1000) < 998)) continue;
+            ++checked;
+            assert_int_equal(mec_control_snapshot(&ctl, &snap), MEC_OK);
+            assert_int_equal(snap.tick, ctl.ticks);
+            assert_true(snap.ref.x_q32_m == want.x_q32_m);
+            assert_true(snap.ref.y_q32_m == want.y_q32_m);
+            assert_true(snap.ref.psi == want.psi);
+            assert_int_equal(snap.ref.vx_q24_m_s, want.vx_q24_m_s);
+            assert_int_equal(snap.ref.vy_q24_m_s, want.vy_q24_m_s);
+            assert_int_equal(snap.ref.omega_q24_rad_s, want.omega_q24_rad_s);
+            assert_int_equal(snap.ref.ax_q20_m_s2, want.ax_q20_m_s2);
+            assert_int_equal(snap.ref.ay_q20_m_s2, want.ay_q20_m_s2);
+            assert_int_equal(snap.ref.alpha_q20_rad_s2, want.alpha_q20_rad_s2);
+            mec_sincos(want.psi, &s30, &c30);
+            ref_rot_minus(c30, s30, want.vx_q24_m_s, want.vy_q24_m_s, &nu.vx_q24_m_s, &nu.vy_q24_m_s);
+            nu.omega_q24_rad_s = want.omega_q24_rad_s;
+            ref_rot_minus(c30, s30, want.ax_q20_m_s2, want.ay_q20_m_s2, &acc.ax_q20_m_s2, &acc.ay_q20_m_s2);
+            acc.alpha_q20_rad_s2 = want.alpha_q20_rad_s2;
+            assert_memory_equal(&snap.nu_ref, &nu, sizeof nu);
+            assert_memory_equal(&snap.acc_ref, &acc, sizeof acc);
+            mec_alloc_torques(&ctl.geom, &nu, &acc, torque);
+            assert_memory_equal(snap.torque_ff_q20, torque, sizeof torque);
+            {
+                /* the reference position of the application's tracking check is the same */
+                mec_traj_ref_t r2;
+                assert_int_equal(mec_control_reference(&ctl, &r2), MEC_OK);
+                assert_true(r2.x_q32_m == want.x_q32_m && r2.y_q32_m == want.y_q32_m && r2.psi == want.psi);
+            }
+            mec_odom_velocity(&ctl.odom, vel);
+            assert_memory_equal(snap.odom_vel_q24, vel, sizeof vel);
+            for (i = 0; i < 4; ++i) {
+                rate[i] = out.rate_meas_q16[i] / 65536.0;
+                slip += ctl.geom.null_q30[i] / 1073741824.0 * rate[i];
+            }
+            for (k = 0; k < 3; ++k) {
+                double v = 0.0;
+                for (i = 0; i < 4; ++i) v += ctl.geom.kinv_q30[k][i] / 1073741824.0 * rate[i];
+                assert_true(fabs(vel[k] / 16777216.0 - v) < 2e-4);
+            }
+            assert_true(fabs(snap.slip_step_q16_rad_s / 65536.0 - slip) < 2e-4);
+        }
+        assert_true(checked > 40);
+        /* idle: the pose at the tick's start, zero motion and torques */
+        mec_control_stop(&ctl);
+        assert_int_equal(mec_control_snapshot(&ctl, &snap), MEC_ERR_STATE);
+        {
+            mec_ctl_input_t in;
+            mec_ctl_output_t out;
+            const mec_pose_t pose = ctl.odom.pose;
+            int i;
+            pl.nu[0] = 0.5;
+            plant_step(&pl, (double[4]){0, 0, 0, 0}, 1e-3);
+            plant_counts(&pl, in.enc_counts, 32);
+            assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+            assert_int_equal(mec_control_snapshot(&ctl, &snap), MEC_OK);
+            assert_true(snap.ref.x_q32_m == pose.x_q32_m && snap.ref.y_q32_m == pose.y_q32_m);
+            assert_true(snap.ref.psi == mec_pose_heading(&pose));
+            assert_int_equal(snap.ref.vx_q24_m_s, 0);
+            assert_int_equal(snap.nu_ref.vx_q24_m_s, 0);
+            for (i = 0; i < 4; ++i) assert_int_equal(snap.torque_ff_q20[i], 0);
+            assert_true(ctl.odom.pose.x_q32_m != pose.x_q32_m); /* odometry moved on */
+        }
+        /* a parameter change invalidates it until the next tick */
+        assert_int_equal(mec_control_set_params(&ctl, &p), MEC_OK);
+        assert_int_equal(mec_control_snapshot(&ctl, &snap), MEC_ERR_STATE);
+        assert_int_equal(mec_control_snapshot(NULL, &snap), MEC_ERR_NULL);
+        assert_int_equal(mec_control_snapshot(&ctl, NULL), MEC_ERR_NULL);
+        assert_int_equal(mec_control_reference(&ctl, NULL), MEC_ERR_NULL);
+        assert_int_equal(mec_control_reference(&ctl, &snap.ref), MEC_ERR_STATE);
+    }
+}
+
+/* mec_traj_eval_motion is the motion part of mec_traj_eval; mec_traj_eval_at evaluates a
+ * segment already left exactly as mec_traj_eval did while it was active, and refuses others. */
+static void test_traj_eval_parts(void **state)
+{
+    mec_traj_point_t start;
+    mec_traj_segment_t segs[3];
+    mec_traj_coef_t cache[3];
+    int cached;
+    (void)state;
+    for (cached = 0; cached < 2; ++cached) {
+        mec_traj_t tr;
+        const int n = make_traj(&start, segs, 1.0, 1.0);
+        uint32_t k;
+        if (cached) {
+            assert_int_equal(mec_traj_load_cached(&tr, &start, segs, (uint32_t)n, cache, NULL), MEC_OK);
+        } else {
+            assert_int_equal(mec_traj_load(&tr, &start, segs, (uint32_t)n, NULL), MEC_OK);
+        }
+        for (k = 0; k < 3400u; k += 7u) {
+            mec_traj_ref_t a, b;
+            mec_traj_motion_t m;
+            const uint32_t idx = tr.index, el = tr.elapsed_us;
+            mec_traj_eval(&tr, &a);
+            mec_traj_eval_motion(&tr, &m);
+            assert_true(m.psi == a.psi);
+            assert_int_equal(m.vx_q24_m_s, a.vx_q24_m_s);
+            assert_int_equal(m.vy_q24_m_s, a.vy_q24_m_s);
+            assert_int_equal(m.omega_q24_rad_s, a.omega_q24_rad_s);
+            assert_int_equal(m.ax_q20_m_s2, a.ax_q20_m_s2);
+            assert_int_equal(m.ay_q20_m_s2, a.ay_q20_m_s2);
+            assert_int_equal(m.alpha_q20_rad_s2, a.alpha_q20_rad_s2);
+            (void)mec_traj_advance(&tr, 7000u); /* crosses every switch */
+            assert_int_equal(mec_traj_eval_at(&tr, idx, el, &b), MEC_OK);
+            assert_true(a.x_q32_m == b.x_q32_m && a.y_q32_m == b.y_q32_m && a.psi == b.psi);
+            assert_true(a.vx_q24_m_s == b.vx_q24_m_s && a.vy_q24_m_s == b.vy_q24_m_s && a.omega_q24_rad_s == b.omega_q24_rad_s);
+            assert_true(a.ax_q20_m_s2 == b.ax_q20_m_s2 && a.ay_q20_m_s2 == b.ay_q20_m_s2 &&
+                        a.alpha_q20_rad_s2 == b.alpha_q20_rad_s2);
+            if (tr.index < tr.count) {
+                assert_int_equal(mec_traj_eval_at(&tr, tr.index + 1u, 0u, &b), MEC_ERR_ARG);
+                assert_int_equal(mec_traj_eval_at(&tr, tr.index, segs[tr.index].duration_us + 1u, &b), MEC_ERR_ARG);
+            }
+        }
+        assert_int_equal(mec_traj_eval_at(NULL, 0u, 0u, NULL), MEC_ERR_NULL);
+    }
+    /* an uncached trajectory whose buffer changed after a switch: refused, not a wrong value */
+    {
+        mec_traj_t tr;
+        mec_traj_ref_t b;
+        const int n = make_traj(&start, segs, 1.0, 1.0);
+        assert_int_equal(mec_traj_load(&tr, &start, segs, (uint32_t)n, NULL), MEC_OK);
+        (void)mec_traj_advance(&tr, 1000500u);
+        assert_int_equal(tr.index, 1u);
+        segs[0].duration_us = 1u;
+        assert_int_equal(mec_traj_eval_at(&tr, 0u, 999000u, &b), MEC_ERR_STATE);
+    }
+}
+
+/*
+ * The slip flag on quantised counts (the encoder's floor of the wheel angle): a clean run of
+ * the no-slip plant raises no flag, neither at the default threshold nor at a threshold below
+ * the quantisation floor (raised to the floor), although its per-step residual passes the
+ * threshold many times (one count per period is 4.8 rad/s here); one wheel running 8 rad/s
+ * off the rigid motion raises it within a few filter time constants and keeps it.
+ */
+static void test_slip_flag(void **state)
+{
+    mec_robot_params_t p;
+    mec_traj_point_t start;
+    mec_traj_segment_t segs[3];
+    int pass;
+    (void)state;
+    for (pass = 0; pass < 3; ++pass) {
+        mec_ctl_t ctl;
+        plant_t pl;
+        int t;
+        int step_over = 0;
+        int flagged = 0;
+        int first_flag = -1;
+        const int n = make_traj(&start, segs, 1.0, 1.5);
+        robot_kit(&p);
+        p.slip_threshold_mrad_s = (pass == 1) ? 1 : 2000;
+        make_ctl(&ctl, &p, &pl);
+        assert_true(ctl.geom.slip_floor_q16 > 0);
+        assert_int_equal(ctl.geom.slip_flag_q16, (pass == 1) ? ctl.geom.slip_floor_q16 : ctl.geom.slip_threshold_q16);
+        assert_int_equal(mec_control_start(&ctl, &start, segs, (uint32_t)n, NULL), MEC_OK);
+        for (t = 0; t < 3500; ++t) {
+            mec_ctl_input_t in;
+            mec_ctl_output_t out;
+            mec_ctl_snapshot_t snap;
+            double u[4];
+            int i;
+            plant_counts(&pl, in.enc_counts, 32);
+            if (pass == 2) {
+                /* wheel 1 slips: its encoder turns 8 rad/s faster than the rigid motion */
+                const double extra = 8.0 * t * 1e-3 * pl.cpr / (2.0 * PI);
+                in.enc_counts[0] += (uint32_t)(int64_t)floor(extra);
+            }
+            assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+            assert_int_equal(mec_control_snapshot(&ctl, &snap), MEC_OK);
+            if (abs(snap.slip_step_q16_rad_s) > ctl.geom.slip_threshold_q16) ++step_over;
+            if (out.flags & MEC_CTL_FLAG_SLIP) {
+                ++flagged;
+                if (first_flag < 0) first_flag = t;
+            }
+            for (i = 0; i < 4; ++i) u[i] = out.volt_q16[i] / 65536.0;
+            plant_step(&pl, u, 1e-3);
+        }
+        print_message("slip pass %d: per-step residual over the threshold %d ticks, flag %d ticks (first %d)\n", pass,
+                      step_over, flagged, first_flag);
+        if (pass < 2) {
+            assert_true(step_over > 50); /* the unfiltered residual would have flagged */
+            assert_int_equal(flagged, 0);
+        } else {
+            assert_true(first_flag >= 0 && first_flag < 100);
+            assert_true(flagged > 3500 - 150);
+        }
+    }
 }
 
 /*
@@ -509,6 +763,9 @@ int main(void)
         cmocka_unit_test(test_atomic_set_and_start),
         cmocka_unit_test(test_deterministic_and_stop),
         cmocka_unit_test(test_pi_law),
+        cmocka_unit_test(test_snapshot_matches_tick),
+        cmocka_unit_test(test_traj_eval_parts),
+        cmocka_unit_test(test_slip_flag),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

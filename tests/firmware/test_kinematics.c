@@ -138,7 +138,8 @@ static void test_extremes(void **state)
     v.omega_q24_rad_s = INT32_MAX;
     mec_kin_inverse(&g, &v, r16);
     {
-        /* the exact value clamped to the format (the rates of 128 m/s on a 5 mm wheel leave it) */
+        /* the exact value clamped to +-2^30 in Q16, the documented range (the rates of 128 m/s on
+         * a 5 mm wheel leave it) */
         model_t md;
         const double nu[3] = {INT32_MAX / 16777216.0, INT32_MIN / 16777216.0, INT32_MAX / 16777216.0};
         double rate[4];
@@ -147,9 +148,9 @@ static void test_extremes(void **state)
         model_build(&p, &md);
         model_ik(&md, nu, rate);
         for (i = 0; i < 4; ++i) {
-            const double want = fmin(fmax(rate[i], INT32_MIN / 65536.0), INT32_MAX / 65536.0);
+            const double want = fmin(fmax(rate[i], -1073741824.0 / 65536.0), 1073741823.0 / 65536.0);
             assert_true(fabs(r16[i] / 65536.0 - want) < 1e-3);
-            saturated |= (r16[i] == INT32_MAX) || (r16[i] == INT32_MIN);
+            saturated |= (r16[i] == 1073741823) || (r16[i] == -1073741824);
         }
         assert_true(saturated);
     }
@@ -168,6 +169,35 @@ static void test_fast_primitives(void **state)
     (void)state;
     for (i = 0; i < ne; ++i)
         for (j = 0; j < ne; ++j) assert_true(mec_ctl_mul64_parts(edge[i], edge[j]) == (int64_t)edge[i] * edge[j]);
+    /* the limb dot product (the ARMv6-M form of the per-tick sums): the exact sum, from edge
+     * values and random words, for lengths 1 to 7, whenever that sum fits int64 (the words
+     * wrap modulo 2^64 in between, so partial sums beyond int64 are allowed) */
+    for (i = 0; i < 40000; ++i) {
+        int32_t a[7], b[7];
+        uint64_t want = 0u;
+        const uint32_t len = 1u + (uint32_t)(i % 7);
+        uint32_t k;
+        for (k = 0u; k < len; ++k) {
+            rng = rng * 6364136223846793005u + 1442695040888963407u;
+            a[k] = (i & 1) ? edge[(rng >> 20) % (uint64_t)ne] : (int32_t)(uint32_t)(rng >> 32);
+            rng = rng * 6364136223846793005u + 1442695040888963407u;
+            b[k] = (i & 2) ? edge[(rng >> 20) % (uint64_t)ne] : (int32_t)(uint32_t)(rng >> 29);
+            want += (uint64_t)((int64_t)a[k] * b[k]); /* modulo 2^64 */
+        }
+        assert_true((uint64_t)mec_ctl_dot_parts(a, b, len) == want);
+    }
+    {
+        /* seven products of -2^31 * -2^31: 7 2^62 wraps, the same as the words */
+        int32_t a[7], b[7];
+        uint32_t k;
+        for (k = 0u; k < 7u; ++k) a[k] = b[k] = INT32_MIN;
+        assert_true((uint64_t)mec_ctl_dot_parts(a, b, 7u) == (uint64_t)7u << 62);
+        a[0] = INT32_MAX;
+        b[0] = INT32_MIN;
+        a[1] = INT32_MIN;
+        b[1] = INT32_MAX;
+        assert_true(mec_ctl_dot_parts(a, b, 2u) == 2 * ((int64_t)INT32_MAX * INT32_MIN));
+    }
     for (i = 0; i < 200000; ++i) {
         const int32_t a = (int32_t)(uint32_t)(rng = rng * 6364136223846793005u + 1442695040888963407u, rng >> 32);
         const int32_t b = (int32_t)(uint32_t)(rng = rng * 6364136223846793005u + 1442695040888963407u, rng >> 17);
@@ -189,6 +219,15 @@ static void test_fast_primitives(void **state)
             if ((num % d != 0) && (num < 0)) q -= 1;
             if ((q >= INT32_MIN) && (q <= INT32_MAX)) assert_int_equal(mec_ctl_rshr32(p, n), (int32_t)q);
             assert_int_equal(mec_ctl_rshr32_sat(p, n), (q > INT32_MAX) ? INT32_MAX : (q < INT32_MIN) ? INT32_MIN : (int32_t)q);
+            if ((n >= 2u) && (n < 32u)) {
+                /* the rounding shift clamped to b bits, every b <= 30 with n + b >= 32 */
+                uint32_t bb;
+                for (bb = 32u - n; bb <= 30u; ++bb) {
+                    __extension__ const __int128 lim = (__int128)1 << bb;
+                    const int32_t want = (q >= lim) ? (int32_t)(lim - 1) : (q < -lim) ? (int32_t)(-lim) : (int32_t)q;
+                    assert_int_equal(mec_ctl_rshr32_clamp(p, n, bb), want);
+                }
+            }
         }
         for (n = 1u; n < 32u; ++n) {
             /* the 32-bit rounding shift: floor((a + 2^(n-1)) / 2^n) in 64 bits, on a random a and

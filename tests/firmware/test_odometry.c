@@ -440,6 +440,7 @@ static void test_velocity_and_slip(void **state)
     const mec_pose_t start = make_pose(0.0, 0.0, 0.0);
     uint32_t c[4] = {0u, 0u, 0u, 0u};
     int32_t d[4] = {12, -7, 30, 5};
+    int32_t vel[3];
     double rate[4];
     int i;
     int k;
@@ -453,12 +454,13 @@ static void test_velocity_and_slip(void **state)
         rate[i] = d[i] * r.rad_per_count / r.period_s;
     }
     assert_int_equal(mec_odom_update(&o, c), MEC_OK);
+    mec_odom_velocity(&o, vel);
     for (k = 0; k < 3; k++) {
         double v = 0.0;
         for (i = 0; i < 4; i++) {
             v += r.kinv[k][i] * rate[i];
         }
-        assert_true(fabs(o.vel_q24[k] / 16777216.0 - v) < 1e-6);
+        assert_true(fabs(vel[k] / 16777216.0 - v) < 1e-6);
     }
     {
         double s = 0.0;
@@ -467,7 +469,7 @@ static void test_velocity_and_slip(void **state)
         }
         /* these counts are not a rigid motion: the residual is large and must match */
         assert_true(fabs(s) > 1.0);
-        assert_true(fabs(o.slip_q16_rad_s / 65536.0 - s) < 1e-4);
+        assert_true(fabs(mec_odom_slip(&o) / 65536.0 - s) < 1e-4);
     }
 }
 
@@ -504,7 +506,7 @@ static void test_large_deltas(void **state)
         ref_step(&r, 1, steps[t], &rp);
         assert_true(hypot(pose_x_m(&o) - rp.x, pose_y_m(&o) - rp.y) < 1e-8);
         assert_true(fabs(heading_err(&o, rp.psi)) < 1e-9);
-        assert_true(fabs(o.slip_q16_rad_s / 65536.0 - s) < 1e-4);
+        assert_true(fabs(mec_odom_slip(&o) / 65536.0 - s) < 1e-4);
     }
 }
 

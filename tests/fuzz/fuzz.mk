@@ -1,7 +1,7 @@
 # tests/fuzz/fuzz.mk - libFuzzer targets for every path that takes outside input (included by
 # the top Makefile after firmware/core.mk, firmware/transport/transport.mk).
 #
-#   fuzz-build  build/fuzz/fuzz_<target>: clang -fsanitize=fuzzer,address,undefined, -O1 -g, the
+#   fuzz-build  build/fuzz/fuzz_<target>: clang -fsanitize=fuzzer,address,undefined, -O2 -g, the
 #               core's warning set FW_WARN (MAVLink's own headers with -isystem, as transport.mk)
 #   fuzz-short  each target for FUZZ_SHORT_RUNS runs (at most FUZZ_SHORT_S seconds) from its seed
 #               corpus tests/fuzz/corpus/<target>/, then every saved reproducer of
@@ -20,13 +20,22 @@ FUZZ_OUT     := $(BUILD)/fuzz
 FUZZ_TARGETS := mav_app can upload params traj
 FUZZ_CC      := clang
 FUZZ_SAN     := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
-FUZZ_CFLAGS  := $(FW_WARN) -O1 -g $(FUZZ_SAN) $(FW_CORE_DEFS) -I$(FW_INC) -I$(TR_GEN) -I$(TR_GEN)/can \
+FUZZ_CFLAGS  := $(FW_WARN) -O2 -g $(FUZZ_SAN) $(FW_CORE_DEFS) -I$(FW_INC) -I$(TR_GEN) -I$(TR_GEN)/can \
                 -I$(TR_DIR) -I$(ROOT)/firmware/app -isystem $(TR_GEN)/mavlink
 FUZZ_SHORT_RUNS ?= 20000
 FUZZ_SHORT_S    ?= 5
 FUZZ_LONG_RUNS  ?= 10000000
 FUZZ_LONG_JOBS  ?= 2
 FUZZ_LONG_MAX_S ?= 0
+
+# Comparison tracing (-fsanitize-coverage=trace-cmp, part of -fsanitize=fuzzer) feeds the
+# operands of every comparison to the fuzzer, which helps it past checks of input values. In the
+# fixed-point motion code (control tick, allocation, odometry, geometry, kinematics, sin/cos,
+# 64- and 128-bit helpers) the comparisons are saturation and rounding tests on computed values,
+# not on input, and their tracing cost more than half of the mav_app target's time; these files
+# keep edge coverage and both sanitizers. The input-checking code (parameters, trajectory
+# checks, upload session, adapters, application) keeps comparison tracing.
+FUZZ_NOCMP_SRCS := $(addprefix $(FW_DIR)/src/,mec_alloc.c mec_control.c mec_fix.c mec_geom_wide.c                    mec_geometry.c mec_kinematics.c mec_odometry.c mec_trig.c)
 
 # The firmware sources each target links (instrumented for coverage and the sanitizers).
 FUZZ_LINK_SRCS := $(TR_DIR)/mec_link.c $(TR_DIR)/mec_mavlink_status.c $(TR_DIR)/mec_f32.c $(TR_GEN)/can/mecanum_can.c
@@ -40,18 +49,37 @@ FUZZ_OBJ = $(FUZZ_OUT)/obj/$(subst /,_,$(patsubst $(ROOT)/%,%,$(patsubst $(BUILD
 FUZZ_ALL_SRCS := $(sort $(foreach t,$(FUZZ_TARGETS),$(FUZZ_SRCS_$(t))))
 FUZZ_DEPS := $(FW_HDRS) $(TR_C_DEPS) $(wildcard $(ROOT)/firmware/app/*.h) $(FUZZ_DIR)/fuzz_common.h $(FUZZ_DIR)/fuzz.mk
 
+# The trajectory checks (mec_traj.c) keep comparison tracing in the traj target, whose subject
+# they are; the other targets link a copy without it (in the upload target they cost 60 % of the
+# time, re-checking trajectories the protocol delivers).
+FUZZ_TRAJ_SRC := $(FW_DIR)/src/mec_traj.c
+FUZZ_TRAJ_NOCMP_OBJ := $(FUZZ_OUT)/obj/firmware_core_src_mec_traj.nocmp.o
+$(FUZZ_TRAJ_NOCMP_OBJ): $(FUZZ_TRAJ_SRC) $(FUZZ_DEPS)
+	@mkdir -p $(@D)
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer-no-link -fno-sanitize-coverage=trace-cmp -c $< -o $@
+# The objects of target $(1): its sources, mec_traj.c without comparison tracing but for traj.
+FUZZ_TOBJS = $(foreach s,$(FUZZ_SRCS_$(1)),$(if $(and $(filter $(s),$(FUZZ_TRAJ_SRC)),$(filter-out traj,$(1))),$(FUZZ_TRAJ_NOCMP_OBJ),$(call FUZZ_OBJ,$(s))))
+
+# Checking code of a harness that is not under test: sanitizers, no coverage instrumentation.
+FUZZ_CHECK_OBJS_mav_app := $(FUZZ_OUT)/obj/fuzz_mav_check.o
+$(FUZZ_OUT)/obj/fuzz_mav_check.o: $(FUZZ_DIR)/fuzz_mav_check.c $(FUZZ_DIR)/fuzz_mav_check.h $(FUZZ_DEPS)
+	@mkdir -p $(@D)
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -c $< -o $@
+
+
 define FUZZ_OBJ_RULE
 $(call FUZZ_OBJ,$(1)): $(1) $(FUZZ_DEPS)
 	@mkdir -p $$(@D)
-	$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer-no-link -c $(1) -o $$@
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer-no-link $(if $(filter $(1),$(FUZZ_NOCMP_SRCS)),-fno-sanitize-coverage=trace-cmp) \
+	  -c $(1) -o $$@
 endef
 $(foreach s,$(FUZZ_ALL_SRCS),$(eval $(call FUZZ_OBJ_RULE,$(s))))
 
 define FUZZ_TARGET_RULES
-$(FUZZ_OUT)/fuzz_$(1): $(FUZZ_DIR)/fuzz_$(1).c $(foreach s,$(FUZZ_SRCS_$(1)),$(call FUZZ_OBJ,$(s))) $(FUZZ_DEPS)
+$(FUZZ_OUT)/fuzz_$(1): $(FUZZ_DIR)/fuzz_$(1).c $(call FUZZ_TOBJS,$(1)) $(FUZZ_CHECK_OBJS_$(1)) $(FUZZ_DEPS)
 	@mkdir -p $$(@D)
 	$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer $(FUZZ_DIR)/fuzz_$(1).c \
-	  $(foreach s,$(FUZZ_SRCS_$(1)),$(call FUZZ_OBJ,$(s))) -o $$@
+	  $(call FUZZ_TOBJS,$(1)) $(FUZZ_CHECK_OBJS_$(1)) -o $$@
 
 .PHONY: fuzz-short-$(1) fuzz-long-$(1)
 fuzz-short-$(1): $(FUZZ_OUT)/fuzz_$(1)

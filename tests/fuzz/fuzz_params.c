@@ -20,14 +20,24 @@ static mec_robot_params_t g_params;
 static mec_geom_t g_geom;
 static mec_app_t g_app;
 
-static void check_ranges(const mec_robot_params_t *p)
+/* The range check is a function of the parameter bytes alone: the last values found in range
+ * (for each of the two parameter sets) need no second check. */
+static mec_robot_params_t g_ranged[2];
+static int g_ranged_valid[2];
+
+static void check_ranges(const mec_robot_params_t *p, int which)
 {
     uint32_t i;
+    if (g_ranged_valid[which] && memcmp(&g_ranged[which], p, sizeof *p) == 0) {
+        return;
+    }
     for (i = 0u; i < (uint32_t)MEC_PARAM_COUNT; ++i) {
         int32_t v = 0;
         FZ_CHECK(mec_param_get(p, i, &v) == MEC_OK);
         FZ_CHECK(v >= mec_param_table[i].min && v <= mec_param_table[i].max);
     }
+    g_ranged[which] = *p;
+    g_ranged_valid[which] = 1;
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -40,11 +50,23 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     const uint32_t counts[MEC_WHEELS] = {0u, 0u, 0u, 0u};
     uint32_t ops = 0u;
 
-    mec_param_defaults(&g_params);
-    memset(&g_geom, 0, sizeof g_geom);
-    FZ_CHECK(mec_geom_compute(&g_params, &g_geom) == MEC_OK);
-    memset(&g_app, 0, sizeof g_app);
-    FZ_CHECK(mec_app_init(&g_app, &g_params, &pose, counts, NULL) == MEC_OK);
+    /* The starting state is the same for every input (defaults, their geometry, an application
+     * initialised from them): computed once, copied for each input. */
+    static mec_robot_params_t init_p;
+    static mec_geom_t init_g;
+    static mec_app_t init_app;
+    static int have_init;
+    if (!have_init) {
+        mec_param_defaults(&init_p);
+        memset(&init_g, 0, sizeof init_g);
+        FZ_CHECK(mec_geom_compute(&init_p, &init_g) == MEC_OK);
+        memset(&init_app, 0, sizeof init_app);
+        FZ_CHECK(mec_app_init(&init_app, &init_p, &pose, counts, NULL) == MEC_OK);
+        have_init = 1;
+    }
+    g_params = init_p;
+    g_geom = init_g;
+    g_app = init_app;
 
     while (in.n > 0u && ops < 64u) {
         const uint8_t op = fz_u8(&in);
@@ -82,7 +104,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 FZ_CHECK(mec_param_get(&g_params, index, &got) == MEC_OK && got == value);
                 FZ_CHECK(mec_param_check(index, value) == MEC_OK);
             }
-            check_ranges(&g_params);
+            check_ranges(&g_params, 0);
             break;
         case 1u:
             before_app = g_app;
@@ -92,7 +114,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             } else {
                 FZ_CHECK(mec_param_get(&g_app.ctl.params, index, &got) == MEC_OK && got == value);
             }
-            check_ranges(&g_app.ctl.params);
+            check_ranges(&g_app.ctl.params, 1);
             break;
         default: {
             const uint32_t ai = (op & 0x80u) != 0u ? index : index % ((uint32_t)MEC_APP_PARAM_COUNT + 1u);

@@ -111,7 +111,10 @@ def test_mavlink_and_can_define_the_same_messages():
     db = limits.dbc()
     xml = {n: (i, message_fields(n)) for n, i in dialect_messages().items()}
     can_names = {m.name for m in db.messages if m.name not in SEGMENT_PARTS}
-    assert can_names == set(xml) - {"MEC_TRAJ_SEGMENT"}
+    # The plant link exists only between the QEMU image and its host-side plant, over serial
+    # (the emulated chip has no CAN controller).
+    serial_only = {"MEC_PLANT_COUNTS", "MEC_PLANT_DRIVE"}
+    assert can_names == set(xml) - {"MEC_TRAJ_SEGMENT"} - serial_only
     enums = definitions.dialect_enums()
     for m in db.messages:
         assert m.is_extended_frame and m.frame_id & 0x7F == 0, m.name

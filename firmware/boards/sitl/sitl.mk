@@ -15,17 +15,18 @@ SITL_DIR   := $(ROOT)/firmware/boards/sitl
 SITL_APP   := $(ROOT)/firmware/app
 SITL_SIM   := $(ROOT)/firmware/sim
 SITL_HAL   := $(ROOT)/firmware/hal
+SITL_STORE := $(ROOT)/firmware/storage
 SITL_OUT   := $(BUILD)/sitl
 SITL_APP_SRCS  := $(SITL_APP)/mec_app.c
 SITL_SIM_SRCS  := $(SITL_SIM)/plant.c $(SITL_SIM)/plant_params.c
-SITL_HDRS  := $(wildcard $(SITL_APP)/*.h $(SITL_SIM)/*.h $(SITL_DIR)/*.h $(SITL_HAL)/*.h) $(FW_HDRS)
+SITL_HDRS  := $(wildcard $(SITL_APP)/*.h $(SITL_SIM)/*.h $(SITL_DIR)/*.h $(SITL_HAL)/*.h $(SITL_STORE)/*.h) $(FW_HDRS)
 # The plant and the board are host code (libm, POSIX); the core and the application are the same
 # sources as the robot's image, with the same warnings.
 SITL_DEFS  := -D_DEFAULT_SOURCE
-SITL_BIN_SRCS := $(SITL_DIR)/sitl_main.c $(SITL_DIR)/sitl_hal.c $(SITL_APP)/mec_app_mav.c $(SITL_APP_SRCS) \
+SITL_BIN_SRCS := $(SITL_DIR)/sitl_main.c $(SITL_DIR)/sitl_hal.c $(SITL_STORE)/mec_storage.c $(SITL_APP)/mec_app_mav.c $(SITL_APP_SRCS) \
                  $(SITL_SIM_SRCS) $(TR_DIR)/mec_link.c $(TR_DIR)/mec_mavlink_status.c $(TR_DIR)/mec_f32.c \
                  $(TR_GEN)/can/mecanum_can.c $(FW_SRCS)
-SITL_INC   := -I$(SITL_APP) -I$(SITL_SIM) -I$(SITL_HAL) -I$(SITL_DIR) $(TR_ECHO_INC)
+SITL_INC   := -I$(SITL_APP) -I$(SITL_SIM) -I$(SITL_HAL) -I$(SITL_DIR) -I$(SITL_STORE) $(TR_ECHO_INC)
 
 .PHONY: sitl-bin sitl-plant sitl-test
 sitl-bin: $(SITL_OUT)/mecanum-sitl
@@ -90,6 +91,8 @@ sitl-test: sitl-app-purity $(SITL_TEST_BINS) $(SITL_OUT)/mecanum-sitl $(SITL_OUT
 
 TEST_TARGETS    += sitl-test
 PY_TEST_PREREQS += sitl-bin sitl-plant
+# SITL from a robot profile converts it through the core's parameter table (cffi, fw-lib).
+DEMO_PREREQS    += fw-lib
 
 # ---- benchmark ------------------------------------------------------------------------------
 .PHONY: bench-sitl

@@ -31,6 +31,12 @@ static uint8_t g_rx[RX_CAP];
 static uint32_t g_rx_head;
 static uint32_t g_rx_len;
 static uint8_t g_flash[MEC_HAL_FLASH_SECTORS][FLASH_SECTOR];
+static int g_flash_fd = -1;
+static uint64_t g_flash_ops;
+static uint64_t g_flash_cut;
+static int32_t g_enc_offset[MEC_HAL_MOTORS];
+static int g_stalled[MEC_HAL_MOTORS];
+static double g_supply_scale = 1.0;
 
 /* ---- sockets ------------------------------------------------------------------------------ */
 
@@ -69,6 +75,9 @@ int sitl_hal_init(const sitl_hal_config_t *cfg, plant_t *plant)
     g_armed = 0;
     memset(g_duty, 0, sizeof g_duty);
     memset(g_flash, 0xFF, sizeof g_flash);
+    memset(g_enc_offset, 0, sizeof g_enc_offset);
+    memset(g_stalled, 0, sizeof g_stalled);
+    g_supply_scale = 1.0;
     if (cfg->tcp_port != 0u) {
         g_listen = bind_local(SOCK_STREAM, cfg->tcp_port);
         if (g_listen < 0) {
@@ -100,6 +109,100 @@ void sitl_hal_close(void)
         (void)close(g_udp);
     }
     g_client = g_listen = g_udp = -1;
+    if (g_flash_fd >= 0) {
+        (void)close(g_flash_fd);
+        g_flash_fd = -1;
+    }
+}
+
+/* ---- emulated flash file and fault injection ------------------------------------------- */
+
+int sitl_hal_flash_open(const char *path)
+{
+    const ssize_t want = (ssize_t)sizeof g_flash;
+    ssize_t got;
+    const int fd = open(path, O_RDWR | O_CREAT, 0644);
+    if (fd < 0) {
+        fprintf(stderr, "mecanum-sitl: cannot open the flash file %s: %s\n", path, strerror(errno));
+        return -1;
+    }
+    got = pread(fd, g_flash, sizeof g_flash, 0);
+    if (got == 0) {
+        memset(g_flash, 0xFF, sizeof g_flash);
+        if (pwrite(fd, g_flash, sizeof g_flash, 0) != want) {
+            fprintf(stderr, "mecanum-sitl: cannot write the flash file %s: %s\n", path, strerror(errno));
+            (void)close(fd);
+            return -1;
+        }
+    } else if (got != want || lseek(fd, 0, SEEK_END) != (off_t)want) {
+        fprintf(stderr, "mecanum-sitl: the flash file %s is not a flash image (%ld bytes, expected %ld)\n", path,
+                (long)lseek(fd, 0, SEEK_END), (long)want);
+        (void)close(fd);
+        return -1;
+    }
+    g_flash_fd = fd;
+    return 0;
+}
+
+void sitl_hal_flash_cut_at(uint64_t op)
+{
+    g_flash_cut = op;
+}
+
+uint64_t sitl_hal_flash_ops(void)
+{
+    return g_flash_ops;
+}
+
+static void flash_persist(uint32_t sector, uint32_t offset, uint32_t len)
+{
+    if (g_flash_fd >= 0 && len > 0u) {
+        const off_t at = (off_t)sector * (off_t)FLASH_SECTOR + (off_t)offset;
+        if (pwrite(g_flash_fd, &g_flash[sector][offset], len, at) != (ssize_t)len) {
+            fprintf(stderr, "mecanum-sitl: flash file write failed: %s\n", strerror(errno));
+        }
+    }
+}
+
+/* 1 when this operation is the one the power loss interrupts. */
+static int flash_op_cut(void)
+{
+    g_flash_ops++;
+    return g_flash_cut != 0u && g_flash_ops == g_flash_cut;
+}
+
+static void power_lost(const char *what, uint32_t sector, uint32_t offset)
+{
+    fprintf(stderr, "mecanum-sitl: power lost during flash %s (operation %llu, sector %lu offset %lu)\n", what,
+            (unsigned long long)g_flash_ops, (unsigned long)sector, (unsigned long)offset);
+    _exit(SITL_EXIT_POWER_LOST);
+}
+
+int sitl_hal_fault_encoder_jump(uint32_t wheel, int32_t counts)
+{
+    if (wheel >= (uint32_t)MEC_HAL_MOTORS) {
+        return -1;
+    }
+    g_enc_offset[wheel] = (int32_t)((uint32_t)g_enc_offset[wheel] + (uint32_t)counts);
+    return 0;
+}
+
+int sitl_hal_fault_motor_stall(uint32_t wheel, int stalled)
+{
+    if (wheel >= (uint32_t)MEC_HAL_MOTORS) {
+        return -1;
+    }
+    g_stalled[wheel] = stalled != 0;
+    return 0;
+}
+
+int sitl_hal_fault_supply_scale(double scale)
+{
+    if (!(scale >= 0.0 && scale <= 1.0)) {
+        return -1;
+    }
+    g_supply_scale = scale;
+    return 0;
 }
 
 int sitl_hal_client_connected(void)
@@ -206,7 +309,12 @@ int32_t mec_hal_motors_set(const int32_t duty_q16[MEC_HAL_MOTORS])
 
 void mec_hal_encoders_read(uint32_t counts[MEC_HAL_MOTORS])
 {
+    int i;
     plant_counts(g_plant, counts);
+    for (i = 0; i < MEC_HAL_MOTORS; ++i) {
+        uint32_t c = counts[i] + (uint32_t)g_enc_offset[i];
+        counts[i] = g_plant->cfg.counter_bits == 16u ? (c & 0xFFFFu) : c;
+    }
 }
 
 uint32_t mec_hal_encoder_bits(void)
@@ -219,7 +327,10 @@ void sitl_hal_advance(void)
     double volt[MEC_HAL_MOTORS];
     int i;
     for (i = 0; i < MEC_HAL_MOTORS; ++i) {
-        volt[i] = g_armed ? g_plant->cfg.supply_v * (double)g_duty[i] / (double)MEC_HAL_DUTY_FULL : 0.0;
+        /* A stalled motor's driver holds 0 V; a sagging supply scales what every duty gives. */
+        volt[i] = g_armed && !g_stalled[i]
+                      ? g_supply_scale * g_plant->cfg.supply_v * (double)g_duty[i] / (double)MEC_HAL_DUTY_FULL
+                      : 0.0;
     }
     (void)plant_step(g_plant, volt);
     g_time_us += g_cfg.period_us;
@@ -299,7 +410,13 @@ int32_t mec_hal_flash_erase(uint32_t sector)
     if (sector >= (uint32_t)MEC_HAL_FLASH_SECTORS) {
         return MEC_ERR_HAL_ARG;
     }
+    if (flash_op_cut()) {
+        memset(g_flash[sector], 0xFF, (size_t)FLASH_SECTOR / 2u);
+        flash_persist(sector, 0u, (uint32_t)FLASH_SECTOR);
+        power_lost("erase", sector, 0u);
+    }
     memset(g_flash[sector], 0xFF, sizeof g_flash[sector]);
+    flash_persist(sector, 0u, (uint32_t)FLASH_SECTOR);
     return MEC_HAL_OK;
 }
 
@@ -313,6 +430,19 @@ int32_t mec_hal_flash_program(uint32_t sector, uint32_t offset, const uint32_t *
     if (offset % (uint32_t)MEC_HAL_FLASH_WORD != 0u) {
         return MEC_ERR_HAL_FLASH_ALIGN;
     }
+    if (flash_op_cut()) {
+        const uint32_t half = n_words / 2u;
+        for (i = 0u; i <= half && i < n_words; ++i) {
+            uint32_t old;
+            uint32_t now;
+            memcpy(&old, &g_flash[sector][offset + 4u * i], 4u);
+            /* The word being programmed when the power goes has only some of its bits cleared. */
+            now = i < half ? (old & words[i]) : (old & (words[i] | 0xFFFF0000u));
+            memcpy(&g_flash[sector][offset + 4u * i], &now, 4u);
+        }
+        flash_persist(sector, offset, 4u * n_words);
+        power_lost("program", sector, offset);
+    }
     for (i = 0u; i < n_words; ++i) {
         uint32_t old;
         uint32_t now;
@@ -320,9 +450,11 @@ int32_t mec_hal_flash_program(uint32_t sector, uint32_t offset, const uint32_t *
         now = old & words[i]; /* programming only clears bits */
         memcpy(&g_flash[sector][offset + 4u * i], &now, 4u);
         if (now != words[i]) {
+            flash_persist(sector, offset, 4u * (i + 1u));
             return MEC_ERR_HAL_FLASH_PROGRAM;
         }
     }
+    flash_persist(sector, offset, 4u * n_words);
     return MEC_HAL_OK;
 }
 

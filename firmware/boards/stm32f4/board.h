@@ -44,7 +44,8 @@ enum mec_board_error {
     MEC_ERR_BOARD_USART = -878,     /* USART not 1, 2, 3 or 6, or baud rate error above 2 % */
     MEC_ERR_BOARD_CAN = -879,       /* no exact bit timing for the bit rate, or node id 0 / > 127 */
     MEC_ERR_BOARD_FLASH = -880,     /* sectors not 1 and 2, or RAM flash not 64 .. 256 B in words */
-    MEC_ERR_BOARD_WATCHDOG = -881   /* timeout outside 10 .. 30000 ms, or below the erase time */
+    MEC_ERR_BOARD_WATCHDOG = -881,  /* timeout outside 10 .. 30000 ms, or below the erase time */
+    MEC_ERR_BOARD_PLANT = -882      /* plant link with motor or encoder hardware, or its width not 16/32 */
 };
 
 typedef struct mec_board_pin {
@@ -123,6 +124,12 @@ typedef struct mec_board {
     uint32_t ram_flash_bytes;   /* MEC_BOARD_FLASH_RAM: bytes per emulated sector */
     /* watchdog */
     uint32_t watchdog_ms;
+    /* plant link: 1 on a machine without motors and encoders (QEMU). A host-side plant serves
+     * them over the serial link in lockstep: MEC_PLANT_COUNTS carries the counters of one tick,
+     * the image runs exactly that tick and answers MEC_PLANT_DRIVE with the duties (main_app.c).
+     * Until the first MEC_PLANT_COUNTS the tick timer runs the loop with the counters at 0. */
+    uint8_t plant_link;
+    uint8_t plant_encoder_bits; /* plant_link: the counter width the plant simulates, 16 or 32 */
 } mec_board_t;
 
 extern const mec_board_t mec_board;
@@ -167,10 +174,24 @@ int32_t mec_board_watchdog(uint32_t timeout_ms, uint32_t *pr, uint32_t *rlr);
  * on. Cannot fail. */
 uint32_t mec_board_duty_compare(int32_t duty_q16, uint32_t period_ticks);
 
-/* Counter width common to the four encoders (16 if any is 16-bit; absent ones do not count)
- * and the mask that reduces a wider counter to it. */
+/* Counter width common to the four encoders (16 if any is 16-bit; absent ones do not count;
+ * with a plant link, plant_encoder_bits) and the mask that reduces a wider counter to it. */
 uint32_t mec_board_encoder_bits(const mec_board_t *b);
 uint32_t mec_board_encoder_mask(const mec_board_t *b);
+
+/* ---- plant link (boards with plant_link = 1; hal_stm32f4.c) ----------------------------- */
+
+/* The counters of the tick about to run, as MEC_PLANT_COUNTS brought them (masked to the
+ * encoder width); mec_hal_encoders_read returns them until the next call. Main loop only. */
+void mec_board_plant_counts(const uint32_t counts[MEC_HAL_MOTORS]);
+
+/* The duties the HAL applies now (those of the last mec_hal_motors_set, clamped to
+ * +-MEC_HAL_DUTY_FULL; all 0 while disarmed), for MEC_PLANT_DRIVE. Cannot fail. */
+void mec_board_plant_duty(int32_t duty_q16[MEC_HAL_MOTORS]);
+
+/* Whether received serial bytes wait to be read (mec_hal_serial_read would return some).
+ * Callable with interrupts masked. */
+bool mec_board_serial_pending(void);
 
 /* Checks the whole table (codes above); MEC_OK when the image may use it. */
 int32_t mec_board_validate(const mec_board_t *b);

@@ -6,6 +6,9 @@
 #                the worst-case stack depth; fails above 64 KiB flash or 16 KiB RAM
 #   flash        programs the robot image through the host package (python -m mecanum.image, mecanum firmware flash) (pyocd, openocd or st-flash);
 #                without a tool or a probe it fails and prints the exact command
+#   hil-plant    build/hil/libmecqemuplant.so: the host-side plant of the QEMU image's plant link
+#                (hil/qemu_plant.c with firmware/sim's plant and the core's parameter table), for
+#                the host package (mecanum.hil, cffi); the HIL tests (tests/hil/) need it
 #   board-test   host tests: storage (CMocka, power loss at every word), board tables and
 #                their arithmetic (CMocka); appended to TEST_TARGETS. The pytest files in
 #                tests/board/ (image header, QEMU boot) need `firmware` (PY_TEST_PREREQS).
@@ -30,8 +33,10 @@ B4_RAM_LIMIT   := 16384
 
 B4_INC = -I$(B4_DIR) $(B4_APP_INC) -I$(ROOT)/firmware/hal -I$(ROOT)/firmware/storage -I$(FW_INC) \
           -I$(TR_GEN) -I$(TR_GEN)/can -I$(TR_DIR) -isystem $(TR_GEN)/mavlink
-# Two MAVLink channels (receive, transmit) instead of the default four: RAM.
-B4_DEFS := $(FW_CORE_DEFS) $(TR_IDENT_DEFS) -DMAVLINK_COMM_NUM_BUFFERS=2
+# Two MAVLink channels (receive, transmit) instead of the default four: RAM. The MAVLink message
+# table cut to the messages the image's sources name (tools/mav_crcs.py): 2.8 KiB of flash.
+B4_CRCS := $(B4_OUT)/gen/mav_crcs.h
+B4_DEFS := $(FW_CORE_DEFS) $(TR_IDENT_DEFS) -DMAVLINK_COMM_NUM_BUFFERS=2 -include $(B4_CRCS)
 # The core at -O2, as measured by the ARM bench (firmware/bench/); everything else for size,
 # which keeps the image with the application layer inside 64 KiB (76 KiB at -O2 throughout).
 B4_OPT_COMMON := -ffunction-sections -fdata-sections -fno-common -fstack-usage -g
@@ -47,18 +52,23 @@ B4_CFLAGS_STARTUP = $(filter-out -pedantic,$(FW_WARN)) $(B4_CPU) $(B4_OPT) $(B4_
 B4_APP_SRCS := $(sort $(wildcard $(ROOT)/firmware/app/*.c))
 B4_MAIN := $(B4_DIR)/main_app.c
 B4_APP_INC := -I$(ROOT)/firmware/app
-# Stack reserved: the measured worst case (printed by `make firmware`: 3960 B; the application's
+# Stack reserved: the measured worst case (printed by `make firmware`: 4624 B; the application's
 # tick runs in the main loop) plus about 15 %.
-B4_STACK_BYTES := 4608
+B4_STACK_BYTES := 5280
 
 B4_COMMON_SRCS := $(B4_DIR)/hal_stm32f4.c $(B4_DIR)/board_check.c $(B4_MAIN) $(B4_APP_SRCS) \
                   $(ROOT)/firmware/storage/mec_storage.c \
                   $(TR_DIR)/mec_link.c $(TR_DIR)/mec_mavlink_status.c $(TR_DIR)/mec_f32.c \
                   $(TR_GEN)/can/mecanum_can.c $(FW_SRCS)
+B4_CRCS_SCAN = $(B4_COMMON_SRCS) $(wildcard $(TR_DIR)/*.h $(ROOT)/firmware/app/*.h $(B4_DIR)/*.h)
+$(B4_CRCS): $(TR_GEN)/mavlink/.stamp $(B4_TOOLS)/mav_crcs.py $(B4_CRCS_SCAN) $(STAMPS)/venv
+	@mkdir -p $(@D)
+	$(PY) $(B4_TOOLS)/mav_crcs.py --gen $(TR_GEN)/mavlink --dialect mecanum $(filter %.c %.h,$(B4_CRCS_SCAN)) > $@.part
+	mv $@.part $@
 B4_OBJ := $(B4_OUT)/obj
 b4_obj = $(B4_OBJ)/common/$(subst /,_,$(patsubst $(ROOT)/%,%,$(patsubst $(BUILD)/%,build/%,$(1:.c=.o))))
 B4_COMMON_OBJS := $(foreach s,$(B4_COMMON_SRCS),$(call b4_obj,$(s)))
-B4_DEPS := $(TR_GEN)/mavlink/.stamp $(TR_GEN)/mec_protocol_hash.h $(TR_GEN)/can/mecanum_can.c \
+B4_DEPS := $(B4_CRCS) $(TR_GEN)/mavlink/.stamp $(TR_GEN)/mec_protocol_hash.h $(TR_GEN)/can/mecanum_can.c \
            $(wildcard $(B4_DIR)/*.h $(ROOT)/firmware/hal/*.h $(ROOT)/firmware/storage/*.h $(TR_DIR)/*.h) \
            $(wildcard $(ROOT)/firmware/app/*.h) $(FW_HDRS) $(B4_DIR)/board.mk $(TR_GEN)/build_id.txt
 
@@ -137,3 +147,18 @@ board-test: $(B4_TEST_BINS)
 # $(B4_TEST_CORE) is built by the rules of firmware/core.mk (the sanitizer build of the core).
 TEST_TARGETS    += board-test
 PY_TEST_PREREQS += firmware
+
+# ---- host-side plant of the QEMU runs ------------------------------------------------------------
+# Host code: the same plant sources SITL links, with SITL's compiler, optimisation and defines, so
+# that both runs step the same doubles (docs/hil.md).
+B4_HIL_OUT := $(BUILD)/hil
+B4_HIL_SRCS := $(B4_DIR)/hil/qemu_plant.c $(ROOT)/firmware/sim/plant.c $(ROOT)/firmware/sim/plant_params.c $(FW_SRCS)
+$(B4_HIL_OUT)/libmecqemuplant.so: $(B4_HIL_SRCS) $(B4_DIR)/hil/qemu_plant.h $(wildcard $(ROOT)/firmware/sim/*.h) \
+                                  $(FW_HDRS) $(ROOT)/firmware/hal/mec_hal.h $(B4_DIR)/board.mk
+	@mkdir -p $(@D)
+	gcc $(FW_WARN) -O2 -fPIC -shared $(FW_CORE_DEFS) -D_DEFAULT_SOURCE -I$(B4_DIR)/hil -I$(ROOT)/firmware/sim \
+	  -I$(ROOT)/firmware/hal -I$(FW_INC) $(B4_HIL_SRCS) -lm -o $@
+
+.PHONY: hil-plant
+hil-plant: $(B4_HIL_OUT)/libmecqemuplant.so
+PY_TEST_PREREQS += hil-plant

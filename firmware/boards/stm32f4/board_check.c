@@ -212,6 +212,9 @@ uint32_t mec_board_duty_compare(int32_t duty_q16, uint32_t period_ticks)
 
 uint32_t mec_board_encoder_bits(const mec_board_t *b)
 {
+    if (b->plant_link != 0u) {
+        return b->plant_encoder_bits == 16u ? 16u : 32u;
+    }
     uint32_t bits = 32u;
     for (uint32_t i = 0; i < MEC_HAL_MOTORS; i++) {
         uint32_t w = mec_board_timer_bits(b->encoders[i].timer);
@@ -304,6 +307,18 @@ int32_t mec_board_validate(const mec_board_t *b)
     }
     TRY(take_timer(&u, b->tick_timer));
 
+    if (b->plant_link != 0u) {
+        /* The plant serves motors and encoders: hardware for them as well would be two
+         * sources for the same counter. */
+        if (b->plant_link != 1u || (b->plant_encoder_bits != 16u && b->plant_encoder_bits != 32u)) {
+            return MEC_ERR_BOARD_PLANT;
+        }
+        for (uint32_t i = 0; i < MEC_HAL_MOTORS; i++) {
+            if (b->encoders[i].timer != 0u || b->motors[i].drive != MEC_BOARD_DRIVE_NONE) {
+                return MEC_ERR_BOARD_PLANT;
+            }
+        }
+    }
     for (uint32_t i = 0; i < MEC_HAL_MOTORS; i++) {
         const mec_board_encoder_t *e = &b->encoders[i];
         if (e->timer == 0u) {

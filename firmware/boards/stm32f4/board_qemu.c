@@ -6,8 +6,9 @@
  *    never rise), so the clock is left alone (rcc ABSENT); its timers count at 1 GHz
  *    ("clock-frequency" of the SoC's TIM2..5), hence the override;
  *  - TIM2..TIM5 only, without encoder mode or compare outputs: the tick runs on TIM2, and there
- *    are no encoders and no motor outputs (encoders and motors of the simulated robot are a
- *    host-side plant's business, over the serial link);
+ *    are no encoders and no motor outputs: a host-side plant serves them over the serial link
+ *    in lockstep (plant_link; host package mecanum.hil), with the robot's counter width (16
+ *    bits, as the robot's TIM3/TIM4), so that a run is the robot's run bit for bit;
  *  - USART1..6 without DMA (there is no DMA controller): receive by interrupt, send by polling;
  *  - no bxCAN, no flash controller (flash is read-only memory), no IWDG (writes are ignored):
  *    CAN absent, parameter storage in RAM with flash semantics (lost at power-off).
@@ -47,4 +48,6 @@ const mec_board_t mec_board = {
     .flash_sector = { 1u, 2u },
     .ram_flash_bytes = 256u,
     .watchdog_ms = 1500u,
+    .plant_link = 1u,
+    .plant_encoder_bits = 16u,
 };

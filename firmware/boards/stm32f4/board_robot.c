@@ -54,4 +54,6 @@ const mec_board_t mec_board = {
     .flash_sector = { 1u, 2u },
     .ram_flash_bytes = 0u,
     .watchdog_ms = 1500u,
+    .plant_link = 0u,
+    .plant_encoder_bits = 0u,
 };

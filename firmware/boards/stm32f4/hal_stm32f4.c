@@ -31,6 +31,9 @@ static void (*volatile tick_fn)(void *ctx);
 static void *volatile tick_ctx;
 static uint32_t pwm_period[MEC_BOARD_TIMERS + 1];
 static uint32_t enc_mask = 0xFFFFu;
+/* Plant link (mec_board.plant_link): the counters of the tick, the duties applied. */
+static uint32_t plant_counts[MEC_HAL_MOTORS];
+static int32_t plant_duty[MEC_HAL_MOTORS];
 
 /* Survives a reset (not zeroed by the startup code; checked by its own sum). */
 typedef struct fault_cell {
@@ -174,6 +177,9 @@ static uint32_t ccr_addr(const mec_board_pwm_t *p)
 void mec_hal_motors_disarm(void)
 {
     motors_armed = 0u;
+    for (uint32_t i = 0; i < MEC_HAL_MOTORS; i++) {
+        plant_duty[i] = 0;
+    }
     gpio_write(&mec_board.bridge_enable, false);
     for (uint32_t i = 0; i < MEC_HAL_MOTORS; i++) {
         const mec_board_motor_t *m = &mec_board.motors[i];
@@ -282,7 +288,9 @@ int32_t mec_hal_motors_set(const int32_t duty_q16[MEC_HAL_MOTORS])
         int32_t d = duty_q16[i];
         if (d > MEC_HAL_DUTY_FULL || d < -MEC_HAL_DUTY_FULL) {
             stats.duty_clamped = stats.duty_clamped + 1u;
+            d = d > 0 ? MEC_HAL_DUTY_FULL : -MEC_HAL_DUTY_FULL;
         }
+        plant_duty[i] = d;
         if (m->drive == MEC_BOARD_DRIVE_NONE) {
             continue;
         }
@@ -330,6 +338,12 @@ static void encoders_init(void)
 
 void mec_hal_encoders_read(uint32_t counts[MEC_HAL_MOTORS])
 {
+    if (mec_board.plant_link != 0u) {
+        for (uint32_t i = 0; i < MEC_HAL_MOTORS; i++) {
+            counts[i] = plant_counts[i];
+        }
+        return;
+    }
     for (uint32_t i = 0; i < MEC_HAL_MOTORS; i++) {
         uint8_t t = mec_board.encoders[i].timer;
         counts[i] = t == 0u ? 0u : REG32(tim_base(t) + TIM_CNT) & enc_mask;
@@ -339,6 +353,20 @@ void mec_hal_encoders_read(uint32_t counts[MEC_HAL_MOTORS])
 uint32_t mec_hal_encoder_bits(void)
 {
     return mec_board_encoder_bits(&mec_board);
+}
+
+void mec_board_plant_counts(const uint32_t counts[MEC_HAL_MOTORS])
+{
+    for (uint32_t i = 0; i < MEC_HAL_MOTORS; i++) {
+        plant_counts[i] = counts[i] & enc_mask;
+    }
+}
+
+void mec_board_plant_duty(int32_t duty_q16[MEC_HAL_MOTORS])
+{
+    for (uint32_t i = 0; i < MEC_HAL_MOTORS; i++) {
+        duty_q16[i] = motors_armed != 0u ? plant_duty[i] : 0;
+    }
 }
 
 // ---- control tick and time ------------------------------------------------------------------
@@ -587,6 +615,14 @@ int32_t mec_hal_serial_read(uint8_t *data, uint32_t cap)
         rx_tail = (rx_tail + 1u) % RX_BYTES;
     }
     return (int32_t)n;
+}
+
+bool mec_board_serial_pending(void)
+{
+    if (mec_board.usart_dma != 0u) {
+        return RX_BYTES - REG32(DMA2_BASE + DMA_SNDTR(DMA_RX_STREAM)) != rx_tail;
+    }
+    return rx_head != rx_tail;
 }
 
 // ---- CAN ------------------------------------------------------------------------------------

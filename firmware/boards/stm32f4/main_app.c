@@ -8,6 +8,14 @@
  * are counted in ticks_missed). The motors are armed in the HAL only while the
  * application is in a moving or holding mode (IDLE, RUNNING, PAUSED, STOPPING, TELEOP); in
  * DISARMED, ESTOP and FAULT the HAL outputs are off, whatever the voltages.
+ *
+ * Plant link (a board with plant_link, the QEMU machine): a host-side plant serves the motors
+ * and encoders over the serial link. Each MEC_PLANT_COUNTS(tick k, counters) runs exactly one
+ * tick on those counters, where it stands in the byte stream (so what the host sent before it is
+ * handled before the tick, as SITL handles what arrived before its tick), and is answered by
+ * MEC_PLANT_DRIVE(k, duties, armed, mode) before the tick's telemetry. From the first of them
+ * the tick timer no longer runs ticks: the plant is the clock. A repeated tick number (the host
+ * lost the answer and asked again) is answered again without running the tick twice.
  */
 #include <stddef.h>
 #include <string.h>
@@ -38,6 +46,12 @@ static mec_traj_t check_traj;
 static volatile uint32_t ticks_raised;
 static uint32_t ticks_done;
 static volatile uint32_t ticks_missed; /* ticks the loop was too late for (monotonic) */
+static bool plant_lockstep;             /* a plant has spoken: it alone runs the ticks */
+static uint32_t plant_last_tick;
+/* The last MEC_PLANT_DRIVE as sent (the bytes, not a mavlink_message_t: 47 B of RAM, not 291). */
+static uint8_t plant_drive_frame[MAVLINK_NUM_NON_PAYLOAD_BYTES + MAVLINK_MSG_ID_MEC_PLANT_DRIVE_LEN +
+                                 MAVLINK_SIGNATURE_BLOCK_LEN];
+static uint16_t plant_drive_len;
 
 static volatile int32_t boot_board_status;
 static volatile int32_t boot_storage_status;
@@ -95,7 +109,7 @@ static bool mode_drives(int32_t mode)
            mode == MEC_APP_STOPPING || mode == MEC_APP_TELEOP;
 }
 
-__attribute__((noinline)) static void run_tick(void)
+__attribute__((noinline)) static void run_control(void)
 {
     uint32_t counts[MEC_HAL_MOTORS];
     mec_hal_encoders_read(counts);
@@ -114,6 +128,52 @@ __attribute__((noinline)) static void run_tick(void)
         }
         (void)mec_hal_motors_set(duty);
     }
+}
+
+__attribute__((noinline)) static void run_tick(void)
+{
+    run_control();
+    mec_app_mav_after_tick(&app_mav);
+}
+
+/* Packs and sends MEC_PLANT_DRIVE and keeps its bytes; out of on_plant_counts so that the
+ * message's buffer is not on the stack during the tick. */
+__attribute__((noinline)) static void send_drive(uint32_t tick)
+{
+    mavlink_message_t m;
+    uint8_t b[MAVLINK_MAX_PACKET_LEN];
+    int32_t duty[MEC_HAL_MOTORS];
+    mec_board_plant_duty(duty);
+    (void)mavlink_msg_mec_plant_drive_pack_chan(app_mav.link.system_id, app_mav.link.component_id,
+                                               app_mav.link.chan, &m, tick, duty[0], duty[1], duty[2], duty[3],
+                                               mec_hal_motors_armed() ? 1u : 0u, (uint8_t)app.mode);
+    uint16_t n = mavlink_msg_to_send_buffer(b, &m);
+    if (n > sizeof plant_drive_frame) {
+        n = 0u; /* cannot happen: the frame's largest size is the buffer's */
+    }
+    memcpy(plant_drive_frame, b, n);
+    plant_drive_len = n;
+    (void)mec_hal_serial_write(plant_drive_frame, plant_drive_len);
+}
+
+/* MEC_PLANT_COUNTS: one lockstep tick (file header). */
+__attribute__((noinline)) static void on_plant_counts(const mavlink_message_t *rx)
+{
+    mavlink_mec_plant_counts_t c;
+    mavlink_msg_mec_plant_counts_decode(rx, &c);
+    if (c.target_system != app_mav.link.system_id || c.target_component != app_mav.link.component_id) {
+        return;
+    }
+    if (plant_lockstep && c.tick == plant_last_tick) {
+        (void)mec_hal_serial_write(plant_drive_frame, plant_drive_len);
+        return;
+    }
+    const uint32_t counts[MEC_HAL_MOTORS] = { c.count_1, c.count_2, c.count_3, c.count_4 };
+    plant_lockstep = true;
+    plant_last_tick = c.tick;
+    mec_board_plant_counts(counts);
+    run_control();
+    send_drive(c.tick);
     mec_app_mav_after_tick(&app_mav);
 }
 
@@ -150,6 +210,20 @@ __attribute__((noinline)) static int32_t boot(void)
     return st;
 }
 
+/* Plant link boards (QEMU) sleep until the next interrupt (a received byte, the tick) when
+ * nothing is left to do: a spinning loop would take a host core from the plant's side of the
+ * lockstep. The check runs with interrupts masked, and WFI wakes on one that became pending
+ * meanwhile, so no byte or tick is slept over. The robot's loop does not sleep: its DMA receive
+ * raises no interrupt, so a sleep would delay every message to the next tick. */
+static void idle_plant_link(void)
+{
+    __asm volatile("cpsid i" ::: "memory");
+    if (ticks_raised == ticks_done && !mec_board_serial_pending()) {
+        __asm volatile("wfi" ::: "memory");
+    }
+    __asm volatile("cpsie i" ::: "memory");
+}
+
 int main(void)
 {
     boot_board_status = mec_hal_init();
@@ -167,7 +241,11 @@ int main(void)
             static mavlink_message_t rx;
             mavlink_status_t st;
             if (mavlink_frame_char(MAVLINK_COMM_0, bytes[i], &rx, &st) == MAVLINK_FRAMING_OK) {
-                mec_app_mav_receive(&app_mav, &rx);
+                if (mec_board.plant_link != 0u && rx.msgid == MAVLINK_MSG_ID_MEC_PLANT_COUNTS) {
+                    on_plant_counts(&rx);
+                } else {
+                    mec_app_mav_receive(&app_mav, &rx);
+                }
             }
         }
         mec_hal_can_frame_t f;
@@ -175,13 +253,18 @@ int main(void)
             on_can(&f, now_ms);
         }
         uint32_t pending = ticks_raised - ticks_done;
-        if (pending != 0u && boot_app_status == MEC_OK) {
+        if (plant_lockstep) {
+            ticks_done += pending;
+        } else if (pending != 0u && boot_app_status == MEC_OK) {
             /* One tick per pass: a late loop skips ticks rather than running a burst of them
              * on stale encoder readings; the application's time then lags, which it tolerates
              * (its clock is its tick count). */
             ticks_done += pending;
             ticks_missed = ticks_missed + (pending - 1u);
             run_tick();
+        }
+        if (mec_board.plant_link != 0u && n == 0) {
+            idle_plant_link();
         }
     }
 }

@@ -49,6 +49,41 @@ void mec_alloc_voltages(const mec_geom_t *geom, const int32_t torque_q20[MEC_WHE
     }
 }
 
+void mec_alloc_ff_voltages(const mec_geom_t *geom, const mec_body_vel_t *nu, const mec_body_acc_t *acc,
+                           const int32_t rate_q16[MEC_WHEELS], int32_t volt_q16[MEC_WHEELS])
+{
+    const int32_t w = nu->omega_q24_rad_s;
+    /* q(nu) = (omega v_y, -omega v_x) in Q20 m/s^2 and -omega^2 in Q14 (rad/s)^2, as in
+     * mec_alloc_torques */
+    const int32_t nhx = mec_ctl_rshr32_sat(mec_ctl_mul64(w, nu->vy_q24_m_s), 28u);
+    const int32_t nhy = mec_ctl_rshr32_sat(-mec_ctl_mul64(w, nu->vx_q24_m_s), 28u);
+    const int32_t nw2 = -mec_ctl_rshr32_sat(mec_ctl_mul64(w, w), 34u);
+    int32_t x[MEC_FFV_COLS];
+    int i;
+    x[0] = acc->ax_q20_m_s2;
+    x[1] = acc->ay_q20_m_s2;
+    x[2] = acc->alpha_q20_rad_s2;
+    x[3] = nhx;
+    x[4] = nhy;
+    x[5] = nw2;
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        /* every term in Q40 V: Q20 * Q20, Q26 * Q14, Q24 * Q16. Bounds (mec_geom_compute):
+         * |V_a|, |V_q[:, 0:2]| < 2^28 and |V_q[:, 2]| < 2^30 give five terms below 2^59 and one
+         * below 2^58, and kv rate below 2^62: the sum stays inside int64 */
+        const int32_t *row = geom->ffv_q[i];
+        int64_t s;
+        x[6] = rate_q16[i];
+#if MEC_FIX_MUL_16X16
+        s = mec_ctl_dot_parts(row, x, (uint32_t)MEC_FFV_COLS);
+#else
+        s = mec_ctl_mul64(row[0], x[0]) + mec_ctl_mul64(row[1], x[1]) + mec_ctl_mul64(row[2], x[2]) +
+            mec_ctl_mul64(row[3], x[3]) + mec_ctl_mul64(row[4], x[4]) + mec_ctl_mul64(row[5], x[5]) +
+            mec_ctl_mul64(row[6], x[6]);
+#endif
+        volt_q16[i] = mec_ctl_rshr32_clamp(s, 24u, 29u);
+    }
+}
+
 /* ---- saturation ----------------------------------------------------------------------------- */
 
 static int32_t max_abs4(const int32_t u[MEC_WHEELS])

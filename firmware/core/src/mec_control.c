@@ -58,6 +58,7 @@ mec_status_t mec_control_set_params(mec_ctl_t *ctl, const mec_robot_params_t *pa
     ctl->params = *params;
     ctl->geom = g;
     ctl->odom = o;
+    ctl->last_tick = 0; /* a snapshot would use the new geometry: none until the next tick */
     return MEC_OK;
 }
 
@@ -77,6 +78,7 @@ mec_status_t mec_control_start(mec_ctl_t *ctl, const mec_traj_point_t *start, co
         ctl->integ_q24[i] = 0;
     }
     ctl->mode = MEC_CTL_RUN;
+    ctl->last_tick = 0;
     return MEC_OK;
 }
 
@@ -96,6 +98,7 @@ mec_status_t mec_control_start_cached(mec_ctl_t *ctl, const mec_traj_point_t *st
         ctl->integ_q24[i] = 0;
     }
     ctl->mode = MEC_CTL_RUN;
+    ctl->last_tick = 0;
     return MEC_OK;
 }
 
@@ -106,19 +109,27 @@ void mec_control_stop(mec_ctl_t *ctl)
         ctl->integ_q24[i] = 0;
     }
     ctl->mode = MEC_CTL_IDLE;
+    ctl->last_tick = 0;
 }
 
 /* ---- the tick ----------------------------------------------------------------------------- */
 
-/* PI gains below which the per-term limits cannot act (see the tick) */
-#define MEC_CTL_FAST_KP_Q24 ((int32_t)1 << 22)
-#define MEC_CTL_FAST_KI_Q30 ((int32_t)1 << 19)
 
 /* (c x + s y, -s x + c y): the world vector (x, y) in body axes, Q30 unit vector. */
 static inline void rot_minus(int32_t c, int32_t s, int32_t x, int32_t y, int32_t *bx, int32_t *by)
 {
+#if MEC_FIX_MUL_16X16
+    /* |s| <= 2^30: -s fits */
+    const int32_t u[2] = {c, s};
+    const int32_t v[2] = {c, -s};
+    const int32_t xy[2] = {x, y};
+    const int32_t yx[2] = {y, x};
+    *bx = mec_ctl_rshr32_sat(mec_ctl_dot_parts(u, xy, 2u), 30u);
+    *by = mec_ctl_rshr32_sat(mec_ctl_dot_parts(v, yx, 2u), 30u);
+#else
     *bx = mec_ctl_rshr32_sat(mec_ctl_mul64(c, x) + mec_ctl_mul64(s, y), 30u);
     *by = mec_ctl_rshr32_sat(mec_ctl_mul64(c, y) - mec_ctl_mul64(s, x), 30u);
+#endif
 }
 
 mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl_output_t *out)
@@ -126,8 +137,6 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
     const mec_geom_t *g;
     mec_status_t st;
     uint32_t flags = 0u;
-    int32_t s30;
-    int32_t c30;
     int32_t err[MEC_WHEELS];
     int32_t unsat[MEC_WHEELS];
     int i;
@@ -139,40 +148,41 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
 
     /* 1-2: reference in body axes */
     if (ctl->mode == MEC_CTL_RUN) {
-        mec_traj_eval(&ctl->traj, &out->ref);
-        if (mec_traj_finished(&ctl->traj)) {
+        mec_traj_motion_t ref;
+        mec_body_vel_t nu;
+        mec_body_acc_t acc;
+        int32_t s30;
+        int32_t c30;
+        mec_traj_eval_motion(&ctl->traj, &ref);
+        if (ctl->traj.index >= ctl->traj.count) { /* mec_traj_finished */
             flags |= MEC_CTL_FLAG_TRAJ_DONE;
         }
+        /* where the reference was taken, for the positions on request */
+        ctl->ref_index = ctl->traj.index;
+        ctl->ref_elapsed_us = ctl->traj.elapsed_us;
         (void)mec_traj_advance(&ctl->traj, g->period_us);
-        mec_sincos(out->ref.psi, &s30, &c30);
-        rot_minus(c30, s30, out->ref.vx_q24_m_s, out->ref.vy_q24_m_s, &out->nu_ref.vx_q24_m_s, &out->nu_ref.vy_q24_m_s);
-        out->nu_ref.omega_q24_rad_s = out->ref.omega_q24_rad_s;
-        rot_minus(c30, s30, out->ref.ax_q20_m_s2, out->ref.ay_q20_m_s2, &out->acc_ref.ax_q20_m_s2, &out->acc_ref.ay_q20_m_s2);
-        out->acc_ref.alpha_q20_rad_s2 = out->ref.alpha_q20_rad_s2;
+        mec_sincos(ref.psi, &s30, &c30);
+        rot_minus(c30, s30, ref.vx_q24_m_s, ref.vy_q24_m_s, &nu.vx_q24_m_s, &nu.vy_q24_m_s);
+        nu.omega_q24_rad_s = ref.omega_q24_rad_s;
+        rot_minus(c30, s30, ref.ax_q20_m_s2, ref.ay_q20_m_s2, &acc.ax_q20_m_s2, &acc.ay_q20_m_s2);
+        acc.alpha_q20_rad_s2 = ref.alpha_q20_rad_s2;
         /* 3-4: inverse kinematics and feedforward */
-        mec_kin_inverse(g, &out->nu_ref, out->rate_ref_q16);
-        mec_alloc_torques(g, &out->nu_ref, &out->acc_ref, out->torque_ff_q20);
-        mec_alloc_voltages(g, out->torque_ff_q20, out->rate_ref_q16, out->volt_ff_q16);
+        mec_kin_inverse(g, &nu, out->rate_ref_q16);
+        if (g->ffv_fused) {
+            mec_alloc_ff_voltages(g, &nu, &acc, out->rate_ref_q16, out->volt_ff_q16);
+        } else {
+            int32_t torque_q20[MEC_WHEELS];
+            mec_alloc_torques(g, &nu, &acc, torque_q20);
+            mec_alloc_voltages(g, torque_q20, out->rate_ref_q16, out->volt_ff_q16);
+            for (i = 0; i < MEC_WHEELS; ++i) {
+                /* as mec_alloc_ff_voltages: within +-2^29 (8192 V) */
+                out->volt_ff_q16[i] = mec_ctl_clamp_bits(out->volt_ff_q16[i], 29u);
+            }
+        }
     } else {
-        const mec_pose_t *p = &ctl->odom.pose;
-        out->ref.x_q32_m = p->x_q32_m;
-        out->ref.y_q32_m = p->y_q32_m;
-        out->ref.psi = mec_pose_heading(p);
-        out->ref.vx_q24_m_s = 0;
-        out->ref.vy_q24_m_s = 0;
-        out->ref.omega_q24_rad_s = 0;
-        out->ref.ax_q20_m_s2 = 0;
-        out->ref.ay_q20_m_s2 = 0;
-        out->ref.alpha_q20_rad_s2 = 0;
-        out->nu_ref.vx_q24_m_s = 0;
-        out->nu_ref.vy_q24_m_s = 0;
-        out->nu_ref.omega_q24_rad_s = 0;
-        out->acc_ref.ax_q20_m_s2 = 0;
-        out->acc_ref.ay_q20_m_s2 = 0;
-        out->acc_ref.alpha_q20_rad_s2 = 0;
+        ctl->ref_hold = ctl->odom.pose;
         for (i = 0; i < MEC_WHEELS; ++i) {
             out->rate_ref_q16[i] = 0;
-            out->torque_ff_q20[i] = 0;
             out->volt_ff_q16[i] = 0;
         }
         flags |= MEC_CTL_FLAG_IDLE;
@@ -192,10 +202,25 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         }
     }
 
-    /* 9 (first, so that a refused step can zero this tick's command): odometry */
+    /* 9 (first, so that a refused step can zero this tick's command): odometry, then the slip
+     * residual of the measured rates, n . rate_meas (|.| <= 2 2^30 2^30: fits), clamped to
+     * +-2^14 rad/s like the rates and low-passed; a refused step holds the filter */
     st = mec_odom_update(&ctl->odom, in->enc_counts);
-    out->slip_q16_rad_s = (st == MEC_OK) ? ctl->odom.slip_q16_rad_s : 0;
-    if ((g->slip_threshold_q16 > 0) && (mec_abs_sat_s32(out->slip_q16_rad_s) > g->slip_threshold_q16)) {
+    if (st == MEC_OK) {
+#if MEC_FIX_MUL_16X16
+        const int64_t acc = mec_ctl_dot_parts(g->null_q30, out->rate_meas_q16, (uint32_t)MEC_WHEELS);
+#else
+        const int64_t acc = mec_ctl_mul64(g->null_q30[0], out->rate_meas_q16[0]) +
+                            mec_ctl_mul64(g->null_q30[1], out->rate_meas_q16[1]) +
+                            mec_ctl_mul64(g->null_q30[2], out->rate_meas_q16[2]) +
+                            mec_ctl_mul64(g->null_q30[3], out->rate_meas_q16[3]);
+#endif
+        const int32_t raw = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(acc, 30u), 30u);
+        /* both within +-2^30: the difference fits */
+        ctl->slip_filt_q16 += mec_ctl_rshr_s32(raw - ctl->slip_filt_q16, (uint32_t)MEC_CTL_SLIP_FILTER_SHIFT);
+    }
+    out->slip_q16_rad_s = ctl->slip_filt_q16;
+    if ((g->slip_flag_q16 > 0) && (mec_abs_sat_s32(ctl->slip_filt_q16) > g->slip_flag_q16)) {
         flags |= MEC_CTL_FLAG_SLIP;
     }
 
@@ -209,34 +234,47 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         }
     } else {
         uint32_t sat;
-        /* Gains below these bounds make the per-term limits of the general path unreachable
-         * (|e| < 2^31: |kp e| / 2^24 < 2^29 - 2^7 and |ki_dt e| / 2^22 < 2^28 - 2^8), so the
-         * fast path drops them and gives the same bits; mec_geom_compute accepts larger gains,
-         * which take the general path. Checked here, two compares, so that the geometry layout
-         * stays as it is. */
-        const int fast = (g->kp_q24 < MEC_CTL_FAST_KP_Q24) && (g->ki_dt_q30 < MEC_CTL_FAST_KI_Q30);
+        int32_t peak = 0;
+        /* Gains below MEC_GEOM_PI_FAST_* make the per-term limits of the general path
+         * unreachable (|e| < 2^31: |kp e| / 2^24 < 2^29 - 2^7 and |ki_dt e| / 2^22 < 2^28 - 2^8),
+         * so the fast path drops them and gives the same bits; mec_geom_compute accepts larger
+         * gains, which take the general path. Decided once, by mec_geom_compute. */
+        const int fast = g->pi_fast;
         /* 6: PI. Every term is limited so that the 32-bit sums cannot overflow: the error to
-         * +-2^31 (both rates within +-2^30), kp e and the feedforward to +-2^29 (8192 V), the
-         * integrator to the supply limit (<= 100 V, below 2^31 in Q24) */
+         * +-2^31 (both rates within +-2^30: mec_kin_inverse clamps the reference rates, step 5
+         * the measured ones), kp e and the feedforward to +-2^29 (8192 V: both feedforward
+         * paths clamp to it), the integrator to the supply limit (<= 100 V, below 2^31 in Q24) */
         if (fast) {
             for (i = 0; i < MEC_WHEELS; ++i) {
-                const int32_t e = mec_ctl_clamp_bits(out->rate_ref_q16[i], 30u) - out->rate_meas_q16[i];
+                const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
                 const int32_t p = mec_ctl_mulr(g->kp_q24, e, 24u);
                 err[i] = e;
-                unsat[i] = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + mec_ctl_clamp_bits(out->volt_ff_q16[i], 29u);
+                unsat[i] = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + out->volt_ff_q16[i];
                 out->volt_q16[i] = unsat[i];
+                {
+                    const int32_t a = (unsat[i] < 0) ? -unsat[i] : unsat[i];
+                    peak = (a > peak) ? a : peak;
+                }
             }
         } else {
             for (i = 0; i < MEC_WHEELS; ++i) {
-                const int32_t e = mec_ctl_clamp_bits(out->rate_ref_q16[i], 30u) - out->rate_meas_q16[i];
+                const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
                 const int32_t p = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->kp_q24, e), 24u), 29u);
                 err[i] = e;
-                unsat[i] = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + mec_ctl_clamp_bits(out->volt_ff_q16[i], 29u);
+                unsat[i] = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + out->volt_ff_q16[i];
                 out->volt_q16[i] = unsat[i];
+                {
+                    const int32_t a = (unsat[i] < 0) ? -unsat[i] : unsat[i];
+                    peak = (a > peak) ? a : peak;
+                }
             }
         }
         /* 7: saturation */
-        sat = mec_alloc_saturate(g, out->volt_q16, g->supply_q16);
+        /* The three terms are below 2^29, 2^23 and 2^29 in magnitude, so |unsat| < 2^31 and
+         * the negation cannot overflow. peak = max |U_i| <= limit means the saturation would
+         * change nothing and return 0, so it is called only above the limit (which
+         * mec_geom_compute makes positive). */
+        sat = (peak > g->supply_q16) ? mec_alloc_saturate(g, out->volt_q16, g->supply_q16) : 0u;
         flags |= sat;
         if (sat != 0u) {
             ctl->sat_ticks += 1u;
@@ -260,7 +298,75 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
     }
 
     ctl->ticks += 1u;
+    ctl->last_tick = 1 + ctl->mode;
+    ctl->last_status = st;
     out->flags = flags;
     out->status = st;
     return st;
+}
+
+/* ---- telemetry of the last tick ----------------------------------------------------------- */
+
+mec_status_t mec_control_reference(const mec_ctl_t *ctl, mec_traj_ref_t *ref)
+{
+    if ((ctl == NULL) || (ref == NULL)) {
+        return MEC_ERR_NULL;
+    }
+    if (ctl->last_tick == 1 + (int32_t)MEC_CTL_RUN) {
+        return (mec_traj_eval_at(&ctl->traj, ctl->ref_index, ctl->ref_elapsed_us, ref) == MEC_OK) ? MEC_OK
+                                                                                                 : MEC_ERR_STATE;
+    }
+    if (ctl->last_tick == 1 + (int32_t)MEC_CTL_IDLE) {
+        ref->x_q32_m = ctl->ref_hold.x_q32_m;
+        ref->y_q32_m = ctl->ref_hold.y_q32_m;
+        ref->psi = mec_pose_heading(&ctl->ref_hold);
+        ref->vx_q24_m_s = 0;
+        ref->vy_q24_m_s = 0;
+        ref->omega_q24_rad_s = 0;
+        ref->ax_q20_m_s2 = 0;
+        ref->ay_q20_m_s2 = 0;
+        ref->alpha_q20_rad_s2 = 0;
+        return MEC_OK;
+    }
+    return MEC_ERR_STATE;
+}
+
+mec_status_t mec_control_snapshot(const mec_ctl_t *ctl, mec_ctl_snapshot_t *snap)
+{
+    mec_ctl_snapshot_t s;
+    mec_status_t st;
+    int32_t s30;
+    int32_t c30;
+    if ((ctl == NULL) || (snap == NULL)) {
+        return MEC_ERR_NULL;
+    }
+    st = mec_control_reference(ctl, &s.ref);
+    if (st != MEC_OK) {
+        return st;
+    }
+    if (ctl->last_tick == 1 + (int32_t)MEC_CTL_RUN) {
+        /* the tick's own stages 2 and 4, on the same reference: the same bits */
+        mec_sincos(s.ref.psi, &s30, &c30);
+        rot_minus(c30, s30, s.ref.vx_q24_m_s, s.ref.vy_q24_m_s, &s.nu_ref.vx_q24_m_s, &s.nu_ref.vy_q24_m_s);
+        s.nu_ref.omega_q24_rad_s = s.ref.omega_q24_rad_s;
+        rot_minus(c30, s30, s.ref.ax_q20_m_s2, s.ref.ay_q20_m_s2, &s.acc_ref.ax_q20_m_s2, &s.acc_ref.ay_q20_m_s2);
+        s.acc_ref.alpha_q20_rad_s2 = s.ref.alpha_q20_rad_s2;
+        mec_alloc_torques(&ctl->geom, &s.nu_ref, &s.acc_ref, s.torque_ff_q20);
+    } else {
+        int i;
+        s.nu_ref.vx_q24_m_s = 0;
+        s.nu_ref.vy_q24_m_s = 0;
+        s.nu_ref.omega_q24_rad_s = 0;
+        s.acc_ref.ax_q20_m_s2 = 0;
+        s.acc_ref.ay_q20_m_s2 = 0;
+        s.acc_ref.alpha_q20_rad_s2 = 0;
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            s.torque_ff_q20[i] = 0;
+        }
+    }
+    mec_odom_velocity(&ctl->odom, s.odom_vel_q24);
+    s.slip_step_q16_rad_s = (ctl->last_status == MEC_OK) ? mec_odom_slip(&ctl->odom) : 0;
+    s.tick = ctl->ticks;
+    *snap = s;
+    return MEC_OK;
 }

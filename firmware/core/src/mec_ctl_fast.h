@@ -23,12 +23,25 @@
 
 #include "mecanum/mec_fix.h"
 
+/* floor(x / 2^16): mec_asr_s32(x, 16), one ASRS on ARMv6-M, where gcc keeps the portable
+ * form's branch */
+static inline int32_t mec_ctl_asr16(int32_t x)
+{
+#if defined(__GNUC__) && defined(__ARM_ARCH_6M__)
+    int32_t r;
+    __asm__("asr %0, %1, #16" : "=l"(r) : "l"(x) : "cc"); /* divided syntax: ASRS */
+    return r;
+#else
+    return mec_asr_s32(x, 16u);
+#endif
+}
+
 /* The exact product from four 16x16 multiplies (the ARMv6-M form; tested on every host). */
 static inline int64_t mec_ctl_mul64_parts(int32_t a, int32_t b)
 {
     /* a = ah 2^16 + al with ah signed, al in [0, 2^16): the three cross terms fit int32/uint32 */
-    const int32_t ah = mec_asr_s32(a, 16u);
-    const int32_t bh = mec_asr_s32(b, 16u);
+    const int32_t ah = mec_ctl_asr16(a);
+    const int32_t bh = mec_ctl_asr16(b);
     const uint32_t al = (uint32_t)a & 0xFFFFu;
     const uint32_t bl = (uint32_t)b & 0xFFFFu;
     const int64_t mid = (int64_t)(ah * (int32_t)bl) + (int64_t)((int32_t)al * bh);
@@ -42,6 +55,52 @@ static inline int64_t mec_ctl_mul64(int32_t a, int32_t b)
 #else
     return (int64_t)a * (int64_t)b;
 #endif
+}
+
+#if defined(__GNUC__)
+#define MEC_CTL_NOINLINE __attribute__((noinline, unused))
+#else
+#define MEC_CTL_NOINLINE
+#endif
+
+/*
+ * sum_{i<n} a[i] b[i], exact whenever the sum fits int64_t (the words wrap modulo 2^64, so
+ * partial sums may not fit), from 16-bit limbs: per term four 32-bit multiplies and carries
+ * kept by hand in two 32-bit words. The ARMv6-M form of the per-tick dot products: there
+ * gcc spills every 64-bit accumulator of an unrolled chain of mec_ctl_mul64 (about 70
+ * instructions per product); this loop keeps its state in registers. Out of line for the
+ * same reason. Gives the same value as the plain sum of mec_ctl_mul64 on every target (tested
+ * on the host).
+ */
+static MEC_CTL_NOINLINE int64_t mec_ctl_dot_parts(const int32_t *a, const int32_t *b, uint32_t n)
+{
+    uint32_t lo = 0u;
+    uint32_t hi = 0u;
+    uint32_t i;
+    for (i = 0u; i < n; ++i) {
+        /* a = ah 2^16 + al, ah signed, al in [0, 2^16): a b = ah bh 2^32 + (ah bl + al bh) 2^16
+         * + al bl, with |ah bh| <= 2^30, |ah bl|, |al bh| < 2^31, al bl < 2^32 */
+        const int32_t ah = mec_ctl_asr16(a[i]);
+        const int32_t bh = mec_ctl_asr16(b[i]);
+        const uint32_t al = (uint32_t)a[i] & 0xFFFFu;
+        const uint32_t bl = (uint32_t)b[i] & 0xFFFFu;
+        const uint32_t p0 = al * bl;
+        const int32_t m1 = ah * (int32_t)bl;
+        const int32_t m2 = (int32_t)al * bh;
+        uint32_t t;
+        hi += (uint32_t)(ah * bh);
+        t = lo + p0;
+        hi += (t < p0) ? 1u : 0u;
+        lo = t;
+        /* m 2^16 = (m >> 16) 2^32 + (m mod 2^16) 2^16 */
+        t = lo + ((uint32_t)m1 << 16);
+        hi += (uint32_t)mec_ctl_asr16(m1) + ((t < lo) ? 1u : 0u);
+        lo = t;
+        t = lo + ((uint32_t)m2 << 16);
+        hi += (uint32_t)mec_ctl_asr16(m2) + ((t < lo) ? 1u : 0u);
+        lo = t;
+    }
+    return mec_s64_from_u64(((uint64_t)hi << 32) | lo);
 }
 
 /*
@@ -81,6 +140,24 @@ static inline int32_t mec_ctl_rshr32_sat(int64_t x, uint32_t n)
         return mec_s32_from_u32(r);
     }
     return mec_ctl_rshr32(x, n);
+}
+
+/*
+ * round(x / 2^n) clamped to [-2^b, 2^b - 1], for n in [1, 31], b in [1, 30] with n + b >= 32
+ * and |x| < 2^62. The quotient fits exactly when bits n + b .. 63 of x + 2^(n-1) are all equal,
+ * which the high word shows; the same cost as mec_ctl_rshr32_sat, and the consumer needs no
+ * clamp of its own.
+ */
+static inline int32_t mec_ctl_rshr32_clamp(int64_t x, uint32_t n, uint32_t b)
+{
+    const uint64_t y = (uint64_t)x + ((uint64_t)1u << (n - 1u));
+    const uint32_t hi = (uint32_t)(y >> 32);
+    const uint32_t top = hi >> (n + b - 32u);
+    uint32_t r = (uint32_t)(y >> n);
+    if ((top != 0u) && (top != (0xFFFFFFFFu >> (n + b - 32u)))) {
+        r = ((hi >> 31) != 0u) ? (0u - (1u << b)) : ((1u << b) - 1u);
+    }
+    return mec_s32_from_u32(r);
 }
 
 /*

@@ -304,6 +304,10 @@ mec_status_t mec_geom_compute(const mec_robot_params_t *params, mec_geom_t *geom
     int64_t sum_sq = 0;
     int64_t j33_48;
     int64_t gear, ms, dm, un, wn;
+    fx_ctx_t fc = {0}; /* the fused voltage matrices: not fitting only disables them */
+    int64_t ff40_acc[MEC_WHEELS][MEC_DOF] = {{0}};
+    int64_t ff40_cor[MEC_WHEELS][2] = {{0}};
+    int64_t ff40_cen[MEC_WHEELS] = {0};
     int i;
     int j;
 
@@ -403,10 +407,19 @@ mec_status_t mec_geom_compute(const mec_robot_params_t *params, mec_geom_t *geom
                 if (j < 2) {
                     g.ff_cor_q24[i][j] = to_s32(&cx, jk24);
                 }
+                /* the same entries in Q40, for the fused voltage matrices below */
+                {
+                    const int64_t jk40 = fx_ratio(&fc, jk48, e6, 0, rmu, (int64_t)1 << 8);
+                    ff40_acc[i][j] = fx_ratio(&fc, amr40, rmu, 0, e6, 1) + jk40;
+                    if (j < 2) {
+                        ff40_cor[i][j] = jk40;
+                    }
+                }
             }
             cen = mec_geom_i128_add(mec_geom_i128_mul_s64(kin.w[0][i], cx40), mec_geom_i128_mul_s64(kin.w[1][i], cy40));
             cen40 = fx_shr(&cx, cen, FX);
             g.ff_cen_q30[i] = to_s32(&cx, fx_ratio(&cx, cen40, rmu, 0, e6, (int64_t)1 << 10));
+            ff40_cen[i] = fx_ratio(&fc, cen40, rmu, 0, e6, 1);
             if ((g.ff_cen_q30[i] >= (1 << 30)) || (g.ff_cen_q30[i] <= -(1 << 30))) {
                 cx.overflow = 1;
             }
@@ -436,6 +449,42 @@ mec_status_t mec_geom_compute(const mec_robot_params_t *params, mec_geom_t *geom
         g.inv_cu_q20 = (int32_t)icu;
         g.kv_q24 = (int32_t)kv;
     }
+    /* Fused feedforward voltages (mec_alloc_ff_voltages): U = M / C_u + (C_v / C_u) K nu with
+     * M = ff_acc a + ff_cor (omega v_y, -omega v_x) + ff_cen (-omega^2), so
+     * U = V_a a + V_q q(nu) + kv K nu with V_a = ff_acc / C_u, V_q = (ff_cor, ff_cen) / C_u,
+     * q(nu) = (omega v_y, -omega v_x, -omega^2) and 1 / C_u = U_n / (N M_stall): each entry one
+     * rounding of the Q40 feedforward entry times that exact ratio. Used only when every entry
+     * is inside the bounds that keep the tick's 64-bit sums exact (mec_alloc.c). */
+    {
+        const int64_t un_e6 = (int64_t)params->motor_voltage_nom_mv * e6;
+        int fits = 1;
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            for (j = 0; j < MEC_DOF; ++j) {
+                const int64_t v = fx_ratio(&fc, ff40_acc[i][j], un_e6, 0, gear, (int64_t)ms << 20);
+                fits = fits && (abs64(v) < ((int64_t)1 << 28));
+                g.ffv_q[i][j] = fits ? (int32_t)v : 0;
+                if (j < 2) {
+                    const int64_t w = fx_ratio(&fc, ff40_cor[i][j], un_e6, 0, gear, (int64_t)ms << 20);
+                    fits = fits && (abs64(w) < ((int64_t)1 << 28));
+                    g.ffv_q[i][3 + j] = fits ? (int32_t)w : 0;
+                }
+            }
+            {
+                const int64_t c = fx_ratio(&fc, ff40_cen[i], un_e6, 0, gear, (int64_t)ms << 14);
+                fits = fits && (abs64(c) < ((int64_t)1 << 30));
+                g.ffv_q[i][5] = fits ? (int32_t)c : 0;
+            }
+        }
+        g.ffv_fused = (fits && !fc.overflow) ? 1 : 0;
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            g.ffv_q[i][6] = g.ffv_fused ? g.kv_q24 : 0;
+            if (!g.ffv_fused) {
+                for (j = 0; j < 6; ++j) {
+                    g.ffv_q[i][j] = 0;
+                }
+            }
+        }
+    }
 
     g.supply_q16 = to_s32(&cx, fx_ratio(&cx, params->supply_limit_mv, 1, 16, 1000, 1));
     g.period_us = (uint32_t)params->control_period_us;
@@ -448,12 +497,32 @@ mec_status_t mec_geom_compute(const mec_robot_params_t *params, mec_geom_t *geom
         }
         g.kp_q24 = (int32_t)kp;
         g.ki_dt_q30 = (int32_t)ki;
+        /* below these gains the PI's per-term limits cannot act (mec_control.c) */
+        g.pi_fast = ((g.kp_q24 < MEC_GEOM_PI_FAST_KP_Q24) && (g.ki_dt_q30 < MEC_GEOM_PI_FAST_KI_Q30)) ? 1 : 0;
     }
     g.rate_per_count_q16 = to_s32(&cx, fx_divw(&cx, mec_geom_i128_shl(mec_geom_i128_mul_s64(MEC_GEOM_TWO_PI_E18, e6), 16),
                                                mec_geom_i128_mul_s64(MEC_GEOM_E18, (int64_t)params->encoder_cpr * params->control_period_us)));
     g.rad_per_count_q30 = to_s32(&cx, fx_divw(&cx, mec_geom_i128_shl(mec_geom_i128_from_s64(MEC_GEOM_TWO_PI_E18), 30),
                                               mec_geom_i128_mul_s64(MEC_GEOM_E18, params->encoder_cpr)));
     g.slip_threshold_q16 = to_s32(&cx, fx_ratio(&cx, params->slip_threshold_mrad_s, 1, 16, 1000, 1));
+    {
+        /* The quantisation floor of the tick's filtered residual (mec_control.h): with counts
+         * that are the quantised angles of a rigid motion, the per-tick residual is
+         * sum_i n_i rpc (e_i,k-1 - e_i,k), e the quantisation errors (an interval of width one
+         * count), plus 2.5 units of rounding; the low-pass by 2^-4 bounds the telescoping part
+         * by sum |n_i| rpc / 16, the rounding of the inputs by 2.5 units and its own rounding
+         * by 0.5 / 2^-4 = 8 units. One unit more covers the rounding of n. */
+        uint64_t sum_abs_n = 0u;
+        uint64_t floor_q16;
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            sum_abs_n += (uint64_t)((g.null_q30[i] < 0) ? -(int64_t)g.null_q30[i] : (int64_t)g.null_q30[i]);
+        }
+        floor_q16 = ((sum_abs_n * (uint64_t)(uint32_t)g.rate_per_count_q16) >> (30u + (uint32_t)MEC_CTL_SLIP_FLOOR_SHIFT)) + 12u;
+        g.slip_floor_q16 = (floor_q16 > (uint64_t)INT32_MAX) ? INT32_MAX : (int32_t)floor_q16;
+        g.slip_flag_q16 = (g.slip_threshold_q16 <= 0)                  ? 0
+                          : (g.slip_threshold_q16 < g.slip_floor_q16) ? g.slip_floor_q16
+                                                                      : g.slip_threshold_q16;
+    }
 
     /* saturation tables */
     for (i = 0; i < MEC_WHEELS; ++i) {

@@ -15,11 +15,18 @@ void mec_kin_inverse(const mec_geom_t *geom, const mec_body_vel_t *nu, int32_t r
     const int32_t vy = nu->vy_q24_m_s;
     const int32_t w = nu->omega_q24_rad_s;
     int i;
+#if MEC_FIX_MUL_16X16
+    const int32_t x[MEC_DOF] = {vx, vy, w};
+#endif
     for (i = 0; i < MEC_WHEELS; ++i) {
         /* Q20 * Q24 = Q44 -> Q16 */
+#if MEC_FIX_MUL_16X16
+        const int64_t acc = mec_ctl_dot_parts(geom->k_q20[i], x, (uint32_t)MEC_DOF);
+#else
         const int64_t acc = mec_ctl_mul64(geom->k_q20[i][0], vx) + mec_ctl_mul64(geom->k_q20[i][1], vy) +
                             mec_ctl_mul64(geom->k_q20[i][2], w);
-        rate_q16[i] = mec_ctl_rshr32_sat(acc, 28u);
+#endif
+        rate_q16[i] = mec_ctl_rshr32_clamp(acc, 28u, 30u);
     }
 }
 

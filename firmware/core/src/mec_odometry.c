@@ -190,10 +190,12 @@ mec_status_t mec_odom_reset(mec_odom_t *odom, const mec_pose_t *pose,
         odom->last_counts[i] = counts[i];
     }
     odom->fault_count = 0u;
-    for (i = 0; i < (size_t)MEC_DOF; i++) {
-        odom->vel_q24[i] = 0;
+    for (i = 0; i < MEC_WHEELS; i++) {
+        odom->step_delta[i] = 0;
     }
-    odom->slip_q16_rad_s = 0;
+    odom->step_body_q32_m[0] = 0;
+    odom->step_body_q32_m[1] = 0;
+    odom->step_turn_q64 = 0;
     odom->step_q32_m[0] = 0;
     odom->step_q32_m[1] = 0;
     return MEC_OK;
@@ -364,22 +366,45 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
     odom->step_q32_m[0] = dx;
     odom->step_q32_m[1] = dy;
 
+    /* what the velocity and slip outputs are computed from, on request (telemetry) */
+    odom->step_body_q32_m[0] = vx_q32;
+    odom->step_body_q32_m[1] = vy_q32;
+    odom->step_turn_q64 = dturn;
+    for (i = 0; i < MEC_WHEELS; i++) {
+        odom->step_delta[i] = d[i];
+    }
+    return MEC_OK;
+}
+
+void mec_odom_velocity(const mec_odom_t *odom, int32_t vel_q24[MEC_DOF])
+{
     /* v = d_body / period: Q32 m times Q16 1/s gives Q48, to Q24 m/s (before the arc factor) */
-    odom->vel_q24[0] = mec_ctl_rshr32_sat(mec_ctl_mul64(vx_q32, odom->inv_period_q16), 24u);
-    odom->vel_q24[1] = mec_ctl_rshr32_sat(mec_ctl_mul64(vy_q32, odom->inv_period_q16), 24u);
+    vel_q24[0] = mec_ctl_rshr32_sat(mec_ctl_mul64(odom->step_body_q32_m[0], odom->inv_period_q16), 24u);
+    vel_q24[1] = mec_ctl_rshr32_sat(mec_ctl_mul64(odom->step_body_q32_m[1], odom->inv_period_q16), 24u);
     /* omega = dturn 2 pi / period: with dturn = h 2^32 + l (Q64 turns, |h| <= 2^29) and W in
      * Q15 rad/s per turn, omega_q24 = (h W + (l W) / 2^32) / 2^23, rounded once */
     {
+        const int64_t dturn = odom->step_turn_q64;
         const int32_t h = (int32_t)mec_asr_s64(dturn, 32u);
         const uint32_t l = (uint32_t)((uint64_t)dturn & 0xFFFFFFFFu);
         const int32_t w = odom->two_pi_inv_period_q15;
         const int64_t acc =
             mec_ctl_mul64(h, w) + (int64_t)(mec_mul_u32_u64(l, (uint32_t)w) >> 32);
-        odom->vel_q24[2] = mec_ctl_rshr32_sat(acc, 23u);
+        vel_q24[2] = mec_ctl_rshr32_sat(acc, 23u);
     }
-    /* slip: Q48 to Q16 */
-    odom->slip_q16_rad_s = mec_ctl_sat32(mec_odom_dot_q_minus32(&odom->slip, d, small));
-    return MEC_OK;
+}
+
+int32_t mec_odom_slip(const mec_odom_t *odom)
+{
+    int small = 1;
+    size_t i;
+    for (i = 0; i < MEC_WHEELS; i++) {
+        if ((uint32_t)odom->step_delta[i] + 8191u > 16382u) {
+            small = 0;
+        }
+    }
+    /* Q48 to Q16 */
+    return mec_ctl_sat32(mec_odom_dot_q_minus32(&odom->slip, odom->step_delta, small));
 }
 
 mec_bangle_t mec_pose_heading(const mec_pose_t *pose)

@@ -80,7 +80,7 @@ const mec_param_desc_t mec_param_table[MEC_PARAM_COUNT] = {
                   rate_kp_uv_per_rad_s, 0, INT32_MAX, 20000),
     MEC_PARAM_ROW(29u, "RATE_KI_UV_RAD", "uV/rad", "wheel-rate PI integral gain", rate_ki_uv_per_rad, 0,
                   INT32_MAX, 400000),
-    MEC_PARAM_ROW(30u, "SLIP_THR_MRADS", "mrad/s", "slip flag threshold on the absolute slip residual; 0 off",
+    MEC_PARAM_ROW(30u, "SLIP_THR_MRADS", "mrad/s", "slip flag threshold on the filtered slip residual, raised to its count floor; 0 off",
                   slip_threshold_mrad_s, 0, INT32_MAX, 2000),
 };
 

@@ -425,33 +425,103 @@ static inline int32_t horner4(const int32_t *e, int32_t v)
     return hstep(e[0], hstep(e[1], hstep(e[2], e[3], v), v), v);
 }
 
-/* round(x / 2^n), n in [0, 31] */
-static int32_t rshr_var(int32_t x, uint32_t n)
+/* round(x / 2^n) (ties up), n in [0, 31] */
+static inline int32_t rshr_var(int32_t x, uint32_t n)
 {
-    /* in 32 bits (mec_ctl_rshr_s32): no 64-bit variable shift */
-    return (n == 0u) ? x : mec_ctl_rshr_s32(x, n);
+    /* floor(x / 2^n) plus the bit below the cut, bit n - 1 of x (none for n = 0: bit n of
+     * 2x is bit n - 1 of x, and bit 0 of 2x is zero). The portable floor shifts only a
+     * non-negative value, ~x for negative x. */
+#if defined(__GNUC__) && defined(__thumb2__)
+    /* ARMv7-M: the floor is one ASR by a register (compilers do not form it from the
+     * portable expression below when n is a variable); the same value */
+    int32_t fl;
+    __asm__("asr %0, %1, %2" : "=r"(fl) : "r"(x), "r"(n));
+#else
+    const int32_t fl = (x >= 0) ? (int32_t)((uint32_t)x >> n) : ~(int32_t)((uint32_t)~x >> n);
+#endif
+    return fl + (int32_t)((((uint32_t)x << 1) >> n) & 1u);
+}
+
+/* v = tau - 1/2 in Q32 for elapsed_us into the segment of coefficients c */
+static int32_t eval_v(const mec_traj_coef_t *c, uint32_t elapsed_us)
+{
+    uint32_t tau = (uint32_t)(((uint64_t)elapsed_us * c->tau_mul + (((uint64_t)1u << c->tau_shift) >> 1)) >>
+                              c->tau_shift);
+    if (tau >= (1u << 30)) {
+        tau = (1u << 30) - 1u; /* v = 1/2 - 2^-32 at the very end: below the resolution */
+    }
+    return mec_s32_from_u32(tau * 4u + 0x80000000u);
+}
+
+/* heading, velocities and accelerations at v (the per-tick part of the reference) */
+static void eval_motion(const mec_traj_coef_t *c, int32_t t, mec_traj_motion_t *m)
+{
+    /* pos_frac <= 32: the heading offset scales up to 2^32 per turn */
+    m->psi = c->psi0 + (mec_bangle_t)(uint64_t)((int64_t)horner6(c->pos[2], t) *
+                                                (int64_t)((uint64_t)1u << (32u - c->pos_frac[2])));
+    m->vx_q24_m_s = rshr_var(horner5(c->vel[0], t), c->vel_frac[0] - 24u);
+    m->vy_q24_m_s = rshr_var(horner5(c->vel[1], t), c->vel_frac[1] - 24u);
+    m->omega_q24_rad_s = rshr_var(horner5(c->vel[2], t), c->vel_frac[2] - 24u);
+    m->ax_q20_m_s2 = rshr_var(horner4(c->acc[0], t), c->acc_frac[0] - 20u);
+    m->ay_q20_m_s2 = rshr_var(horner4(c->acc[1], t), c->acc_frac[1] - 20u);
+    m->alpha_q20_rad_s2 = rshr_var(horner4(c->acc[2], t), c->acc_frac[2] - 20u);
+}
+
+/* the whole reference at v: positions (Q32 m) and the motion part */
+static void eval_full(const mec_traj_coef_t *c, int32_t t, mec_traj_ref_t *ref)
+{
+    mec_traj_motion_t m;
+    eval_motion(c, t, &m);
+    /* pos_frac <= 32: the offsets scale up to Q32 (m) */
+    ref->x_q32_m = c->x0_q32_m + (int64_t)horner6(c->pos[0], t) * (int64_t)((uint64_t)1u << (32u - c->pos_frac[0]));
+    ref->y_q32_m = c->y0_q32_m + (int64_t)horner6(c->pos[1], t) * (int64_t)((uint64_t)1u << (32u - c->pos_frac[1]));
+    ref->psi = m.psi;
+    ref->vx_q24_m_s = m.vx_q24_m_s;
+    ref->vy_q24_m_s = m.vy_q24_m_s;
+    ref->omega_q24_rad_s = m.omega_q24_rad_s;
+    ref->ax_q20_m_s2 = m.ax_q20_m_s2;
+    ref->ay_q20_m_s2 = m.ay_q20_m_s2;
+    ref->alpha_q20_rad_s2 = m.alpha_q20_rad_s2;
 }
 
 void mec_traj_eval(const mec_traj_t *traj, mec_traj_ref_t *ref)
 {
     const mec_traj_coef_t *c = active(traj);
-    uint32_t tau = (uint32_t)(((uint64_t)traj->elapsed_us * c->tau_mul + (((uint64_t)1u << c->tau_shift) >> 1)) >>
-                              c->tau_shift);
-    int32_t t;
-    if (tau >= (1u << 30)) {
-        tau = (1u << 30) - 1u; /* v = 1/2 - 2^-32 at the very end: below the resolution */
+    eval_full(c, eval_v(c, traj->elapsed_us), ref);
+}
+
+void mec_traj_eval_motion(const mec_traj_t *traj, mec_traj_motion_t *motion)
+{
+    const mec_traj_coef_t *c = active(traj);
+    eval_motion(c, eval_v(c, traj->elapsed_us), motion);
+}
+
+mec_status_t mec_traj_eval_at(const mec_traj_t *traj, uint32_t index, uint32_t elapsed_us, mec_traj_ref_t *ref)
+{
+    const mec_traj_coef_t *c;
+    mec_traj_coef_t tmp;
+    if ((traj == NULL) || (ref == NULL)) {
+        return MEC_ERR_NULL;
     }
-    /* the polynomials are in v = tau - 1/2, in Q32 */
-    t = mec_s32_from_u32(tau * 4u + 0x80000000u);
-    /* pos_frac <= 32: the offsets scale up to Q32 (m) and to 2^32 per turn (psi) */
-    ref->x_q32_m = c->x0_q32_m + (int64_t)horner6(c->pos[0], t) * (int64_t)((uint64_t)1u << (32u - c->pos_frac[0]));
-    ref->y_q32_m = c->y0_q32_m + (int64_t)horner6(c->pos[1], t) * (int64_t)((uint64_t)1u << (32u - c->pos_frac[1]));
-    ref->psi = c->psi0 + (mec_bangle_t)(uint64_t)((int64_t)horner6(c->pos[2], t) *
-                                                  (int64_t)((uint64_t)1u << (32u - c->pos_frac[2])));
-    ref->vx_q24_m_s = rshr_var(horner5(c->vel[0], t), c->vel_frac[0] - 24u);
-    ref->vy_q24_m_s = rshr_var(horner5(c->vel[1], t), c->vel_frac[1] - 24u);
-    ref->omega_q24_rad_s = rshr_var(horner5(c->vel[2], t), c->vel_frac[2] - 24u);
-    ref->ax_q20_m_s2 = rshr_var(horner4(c->acc[0], t), c->acc_frac[0] - 20u);
-    ref->ay_q20_m_s2 = rshr_var(horner4(c->acc[1], t), c->acc_frac[1] - 20u);
-    ref->alpha_q20_rad_s2 = rshr_var(horner4(c->acc[2], t), c->acc_frac[2] - 20u);
+    if ((index > traj->index) || (index > traj->count)) {
+        return MEC_ERR_ARG;
+    }
+    if (index == traj->index) {
+        c = active(traj);
+    } else if (traj->cache != NULL) {
+        c = &traj->cache[index];
+    } else {
+        /* a segment already left: its coefficients are recomputed from the (unchanged) buffer,
+         * exactly as when it became active */
+        const mec_traj_point_t *from = (index == 0u) ? &traj->first : &traj->segs[index - 1u].end;
+        if (mec_traj_segment_check(from, &traj->segs[index], &tmp) != MEC_OK) {
+            return MEC_ERR_STATE;
+        }
+        c = &tmp;
+    }
+    if ((c->duration_us != 0u) && (elapsed_us > c->duration_us)) {
+        return MEC_ERR_ARG;
+    }
+    eval_full(c, eval_v(c, elapsed_us), ref);
+    return MEC_OK;
 }

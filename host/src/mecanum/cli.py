@@ -110,9 +110,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .cli_run import add_run_commands
     from .cli_traj import add_traj_commands
+    from .params.cli import add_params_commands
 
     add_traj_commands(sub)
     add_run_commands(sub)
+    add_params_commands(sub)
     return parser
 
 
@@ -124,6 +126,9 @@ def run(argv: Sequence[str] | None = None) -> int:
     except (CliError, ValueError, FileNotFoundError) as exc:
         print(f"mecanum {args.command}: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # commands that stop something on Ctrl-C catch it themselves
+        print(f"mecanum {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 def main() -> None:

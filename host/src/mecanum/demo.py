@@ -4,7 +4,8 @@
    generated, started from and brought to rest, cut into the firmware's segments, checked
    against the robot's limits and slowed down by time scaling if it is infeasible.
 2. The SITL program (the firmware built as a Linux process, ``make sitl-bin``) is started in
-   lockstep on a free port; the trajectory is uploaded, run and followed over MAVLink exactly
+   lockstep on a free port as the robot of the profile (plant and firmware parameters from the
+   same profile; the parameters the robot reports are checked against the profile's); the trajectory is uploaded, run and followed over MAVLink exactly
    as ``mecanum run`` does it with a robot, and the run directory is written (telemetry log,
    CSV tables, parameters, summary, plots); SITL is stopped.
 3. The reference model's prediction of the same path (minimum-energy feedforward voltages fed
@@ -85,7 +86,7 @@ def run_demo(out_dir: Path, profile: str = "kit-100mm", duration_s: float = 20.0
     from . import traj as T
     from .run import execute_run, write_report
     from .sitl import SitlProcess, binary_path
-    from .sitl.process import SitlError
+    from .sitl.process import SitlError, profile_params
 
     if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s > 0):
         raise ValueError(f"duration must be a positive number of seconds, got {duration_s}")
@@ -96,10 +97,16 @@ def run_demo(out_dir: Path, profile: str = "kit-100mm", duration_s: float = 20.0
     out_dir.mkdir(parents=True, exist_ok=True)
     traj_path = out_dir / "trajectory.json"
     T.write(traj_path, tf)
-    with SitlProcess(lockstep=True) as sitl:
+    expected = profile_params(profile)
+    with SitlProcess(lockstep=True, profile=profile) as sitl:
         t0 = time.monotonic()
         res = execute_run(sitl.address, traj_path, out_dir, print_fn=lambda line: None)
         wall_s = time.monotonic() - t0
+    reported = json.loads((out_dir / "params.json").read_text())
+    wrong = {k: (reported.get(k), v) for k, v in expected.items() if reported.get(k) != float(v)}
+    if wrong:
+        raise SitlError(f"the simulated robot's parameters differ from profile {profile} "
+                        f"(name: (robot, profile)): {wrong}")
     ref = tf.segmented.trajectory()
     model = model_prediction(profile, ref)
     plots = write_report(out_dir, ref, model_path=model.pop("path_m"))

@@ -159,13 +159,50 @@ static void test_application_parameters_by_name(void **state)
     assert_int_equal(v.param_index, MEC_PARAM_COUNT + MEC_APP_P_WDG_TIMEOUT_MS);
     assert_int_equal(v.param_count, MEC_PARAM_COUNT + MEC_APP_PARAM_COUNT);
     assert_int_equal(v.param_type, MAV_PARAM_TYPE_INT32);
-    /* a value with the wrong type: refused with its reason, unchanged */
-    ps.param_type = (uint8_t)MAV_PARAM_TYPE_REAL32;
-    (void)mavlink_msg_param_set_encode_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, &ps);
-    mec_app_mav_receive(&mav, &in);
-    mavlink_msg_mec_event_decode(last_of(MAVLINK_MSG_ID_MEC_EVENT), &ev);
-    assert_int_equal(ev.error, MEC_ERROR_PARAM_TYPE);
-    assert_int_equal(ev.value, MEC_PARAM_COUNT + MEC_APP_P_WDG_TIMEOUT_MS);
+    /* REAL32, as MAVProxy sends it: the float's value, accepted when it is an integer */
+    {
+        const uint32_t bits_400 = mec_f32_from_i32(400);
+        const uint32_t bits_400_5 = bits_400 + 0x2000u; /* 400.5: one more bit of the mantissa */
+        ps.param_type = (uint8_t)MAV_PARAM_TYPE_REAL32;
+        memcpy(&ps.param_value, &bits_400, sizeof bits_400);
+        (void)mavlink_msg_param_set_encode_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, &ps);
+        mec_app_mav_receive(&mav, &in);
+        assert_int_equal(mec_app_param_get(&app, MEC_APP_P_WDG_TIMEOUT_MS, &got), MEC_OK);
+        assert_int_equal(got, 400);
+        /* a fraction (or any other type) is refused with its reason, unchanged */
+        memcpy(&ps.param_value, &bits_400_5, sizeof bits_400_5);
+        (void)mavlink_msg_param_set_encode_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, &ps);
+        mec_app_mav_receive(&mav, &in);
+        mavlink_msg_mec_event_decode(last_of(MAVLINK_MSG_ID_MEC_EVENT), &ev);
+        assert_int_equal(ev.error, MEC_ERROR_PARAM_TYPE);
+        assert_int_equal(ev.value, MEC_PARAM_COUNT + MEC_APP_P_WDG_TIMEOUT_MS);
+        assert_int_equal(mec_app_param_get(&app, MEC_APP_P_WDG_TIMEOUT_MS, &got), MEC_OK);
+        assert_int_equal(got, 400);
+        ps.param_type = (uint8_t)MAV_PARAM_TYPE_INT16;
+        memcpy(&ps.param_value, &bits_400, sizeof bits_400);
+        (void)mavlink_msg_param_set_encode_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, &ps);
+        n_sent = 0u;
+        mec_app_mav_receive(&mav, &in);
+        assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_EVENT), 1u);
+        mavlink_msg_mec_event_decode(last_of(MAVLINK_MSG_ID_MEC_EVENT), &ev);
+        assert_int_equal(ev.error, MEC_ERROR_PARAM_TYPE);
+    }
+    /* a core parameter set as REAL32 reaches the core's table the same way */
+    {
+        const uint32_t bits_44000 = mec_f32_from_i32(44000);
+        int32_t roller = 0;
+        memset(ps.param_id, 0, sizeof ps.param_id);
+        memcpy(ps.param_id, "ROLLER1_MDEG", 12u);
+        ps.param_type = (uint8_t)MAV_PARAM_TYPE_REAL32;
+        memcpy(&ps.param_value, &bits_44000, sizeof bits_44000);
+        (void)mavlink_msg_param_set_encode_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, &ps);
+        mec_app_mav_receive(&mav, &in);
+        assert_int_equal(mec_param_get(&app.ctl.params, 8u, &roller), MEC_OK);
+        assert_int_equal(roller, 44000);
+        mavlink_msg_param_value_decode(last_of(MAVLINK_MSG_ID_PARAM_VALUE), &v);
+        assert_int_equal(v.param_index, 8);
+        assert_int_equal(v.param_count, MEC_PARAM_COUNT + MEC_APP_PARAM_COUNT);
+    }
     /* by index: out of range, then an index beyond both tables */
     (void)mavlink_msg_mec_param_set_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, 1u, 1u,
                                               (uint16_t)(MEC_PARAM_COUNT + MEC_APP_P_WDG_ACTION), 7);
@@ -178,6 +215,132 @@ static void test_application_parameters_by_name(void **state)
     mec_app_mav_receive(&mav, &in);
     mavlink_msg_mec_param_value_decode(last_of(MAVLINK_MSG_ID_MEC_PARAM_VALUE), &mv);
     assert_int_equal(mv.error, MEC_ERROR_PARAM_INDEX);
+}
+
+/* PARAM_REQUEST_LIST: every parameter of both tables once, in index order, each PARAM_VALUE
+ * with the total count and the name of its table's row, in consecutive sequence numbers. */
+static void test_parameter_list_is_both_tables(void **state)
+{
+    const uint32_t total = (uint32_t)(MEC_PARAM_COUNT + MEC_APP_PARAM_COUNT);
+    mavlink_message_t in;
+    mavlink_param_value_t v;
+    uint32_t i;
+    uint32_t n = 0u;
+    uint8_t seq = 0u;
+    (void)state;
+    (void)mavlink_msg_param_request_list_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, 1u, 1u);
+    mec_app_mav_receive(&mav, &in);
+    assert_int_equal(n_sent, total);
+    for (i = 0u; i < n_sent; ++i) {
+        const char *name;
+        assert_int_equal(sent[i].msgid, MAVLINK_MSG_ID_PARAM_VALUE);
+        if (i > 0u) {
+            assert_int_equal(sent[i].seq, (uint8_t)(seq + 1u));
+        }
+        seq = sent[i].seq;
+        mavlink_msg_param_value_decode(&sent[i], &v);
+        assert_int_equal(v.param_index, i);
+        assert_int_equal(v.param_count, total);
+        assert_int_equal(v.param_type, MAV_PARAM_TYPE_INT32);
+        name = i < (uint32_t)MEC_PARAM_COUNT ? mec_param_info(i)->name
+                                             : mec_app_param_table[i - (uint32_t)MEC_PARAM_COUNT].name;
+        assert_memory_equal(v.param_id, name, strlen(name));
+        n++;
+    }
+    assert_int_equal(n, total);
+    /* addressed to another robot: nothing */
+    n_sent = 0u;
+    (void)mavlink_msg_param_request_list_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, 2u, 1u);
+    mec_app_mav_receive(&mav, &in);
+    assert_int_equal(n_sent, 0u);
+    /* a core parameter read by name carries the same total count */
+    {
+        char id[16];
+        memset(id, 0, sizeof id);
+        memcpy(id, "ROLLER1_MDEG", 12u);
+        (void)mavlink_msg_param_request_read_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, 1u, 1u, id, -1);
+    }
+    mec_app_mav_receive(&mav, &in);
+    assert_int_equal(n_sent, 1u);
+    mavlink_msg_param_value_decode(&sent[0], &v);
+    assert_int_equal(v.param_count, total);
+    assert_memory_equal(v.param_id, "ROLLER1_MDEG", 12u);
+}
+
+/* A verified trajectory id from rest at (x, y, psi) to 0.1 m further along x in 1 s. */
+static void upload_from(uint16_t id, int32_t x_um, int32_t y_um, int32_t psi_urad)
+{
+    mec_traj_segment_t rec[2];
+    uint8_t w[MEC_UPLOAD_RECORD_BYTES];
+    uint32_t crc = 0u;
+    mec_upload_reply_t rep;
+    uint16_t i;
+    memset(rec, 0, sizeof rec);
+    rec[0].end.x_um = x_um;
+    rec[0].end.y_um = y_um;
+    rec[0].end.psi_urad = psi_urad;
+    rec[1] = rec[0];
+    rec[1].duration_us = 1000000u;
+    rec[1].end.x_um = x_um + 100000;
+    for (i = 0u; i < 2u; ++i) {
+        mec_upload_record_to_wire(&rec[i], w);
+        crc = mec_upload_crc32(crc, w, (uint32_t)sizeof w);
+    }
+    assert_int_equal(mec_upload_on_begin(&upload, 0u, id, 1u, crc, &rep), MEC_OK);
+    for (i = 0u; i < 2u; ++i) {
+        (void)mec_upload_on_record(&upload, 0u, id, i, &rec[i], &rep);
+    }
+    assert_int_equal(mec_upload_on_end(&upload, 0u, id, &rep), MEC_OK);
+}
+
+static uint16_t start_error(uint16_t id)
+{
+    mavlink_message_t in;
+    mavlink_mec_command_ack_t ack;
+    (void)mavlink_msg_mec_command_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, 1u, 1u,
+                                            (uint8_t)MEC_CMD_START, id);
+    mec_app_mav_receive(&mav, &in);
+    mavlink_msg_mec_command_ack_decode(last_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), &ack);
+    assert_int_equal(ack.command, MEC_CMD_START);
+    return ack.error;
+}
+
+/* START refuses a trajectory that begins away from the odometry pose (the robot at rest at the
+ * origin): START_TOL_MM (default 50) on the distance, START_TOL_MRAD (default 100) on the
+ * heading modulo one turn; the robot stays IDLE. */
+static void test_start_refuses_a_trajectory_away_from_the_pose(void **state)
+{
+    (void)state;
+    assert_int_equal(mec_app_param_table[MEC_APP_P_START_TOL_MM].default_value, 50);
+    assert_int_equal(mec_app_param_table[MEC_APP_P_START_TOL_MRAD].default_value, 100);
+    command(1u, (uint8_t)MEC_CMD_ARM);
+    upload_from(2u, 40000, 40000, 0);          /* 56.6 mm away: each axis within, not the distance */
+    assert_int_equal(start_error(2u), MEC_ERROR_STATE);
+    assert_int_equal(app.mode, MEC_APP_IDLE);
+    upload_from(3u, 0, -60000, 0);             /* 60 mm on one axis */
+    assert_int_equal(start_error(3u), MEC_ERROR_STATE);
+    upload_from(4u, 0, 0, 150000);             /* 0.15 rad */
+    assert_int_equal(start_error(4u), MEC_ERROR_STATE);
+    upload_from(5u, 0, 0, -150000);
+    assert_int_equal(start_error(5u), MEC_ERROR_STATE);
+    assert_int_equal(app.mode, MEC_APP_IDLE);
+    upload_from(6u, 30000, -35000, 6283185 - 90000); /* 46 mm, -0.09 rad after a whole turn */
+    assert_int_equal(start_error(6u), 0);
+    assert_int_equal(app.mode, MEC_APP_RUNNING);
+}
+
+static void test_start_tolerance_is_a_parameter(void **state)
+{
+    mavlink_message_t in;
+    (void)state;
+    (void)mavlink_msg_mec_param_set_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, 1u, 1u,
+                                              (uint16_t)(MEC_PARAM_COUNT + MEC_APP_P_START_TOL_MM), 70);
+    mec_app_mav_receive(&mav, &in);
+    assert_int_equal(app.param[MEC_APP_P_START_TOL_MM], 70);
+    command(1u, (uint8_t)MEC_CMD_ARM);
+    upload_from(2u, 0, -60000, 0);
+    assert_int_equal(start_error(2u), 0);
+    assert_int_equal(app.mode, MEC_APP_RUNNING);
 }
 
 /* Messages of a group at rate hz over ticks 1 .. ms: due at 0, 1/hz, 2/hz, ... */
@@ -224,6 +387,9 @@ int main(void)
         cmocka_unit_test_setup(test_refused_teleop_gets_an_event, setup),
         cmocka_unit_test_setup(test_application_parameters_by_name, setup),
         cmocka_unit_test_setup(test_telemetry_rates_on_the_link, setup),
+        cmocka_unit_test_setup(test_parameter_list_is_both_tables, setup),
+        cmocka_unit_test_setup(test_start_refuses_a_trajectory_away_from_the_pose, setup),
+        cmocka_unit_test_setup(test_start_tolerance_is_a_parameter, setup),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -64,6 +64,20 @@ void mec_alloc_voltages(const mec_geom_t *geom, const int32_t torque_q20[MEC_WHE
                         const int32_t rate_q16[MEC_WHEELS], int32_t volt_q16[MEC_WHEELS]);
 
 /*
+ * Feedforward voltages in one pass, the torques and the motor law fused (mec_geom_t, ffv_*):
+ * volt_q16[i] = (V_a (a_x, a_y, omega_dot) + V_q (omega v_y, -omega v_x, -omega^2))_i
+ *               + (C_v / C_u) rate_q16[i],
+ * with every term in Q40 V and one rounding to Q15.16, clamped to [-2^29, 2^29 - 1] (+-8192 V,
+ * so that the control tick's PI sum needs no clamp of its own). rate_q16 are the wheel rates
+ * K nu (the tick's reference rates). Mathematically mec_alloc_voltages of mec_alloc_torques;
+ * the rounding differs (no intermediate torque), within 1 mV of the reference model over the
+ * envelope (test_alloc.c). Only for a geometry with ffv_fused = 1 (otherwise its matrices are
+ * zero). Cannot fail. Cost: 25 multiplies plus 3. Reentrant, ISR-safe.
+ */
+void mec_alloc_ff_voltages(const mec_geom_t *geom, const mec_body_vel_t *nu, const mec_body_acc_t *acc,
+                           const int32_t rate_q16[MEC_WHEELS], int32_t volt_q16[MEC_WHEELS]);
+
+/*
  * Supply saturation, in place. If max |U_i| <= limit_q16, nothing changes and 0 is returned.
  * Otherwise:
  *  1. U += alpha n with the alpha that minimises max_i |U_i + alpha n_i| (exact min-max over

@@ -16,8 +16,12 @@
  *  8. anti-windup by conditional integration: a wheel's integrator advances only when the
  *     command was not saturated, or when its error drives the command back from the limit;
  *     integrators are also clamped to the supply limit;
- *  9. odometry update (mec_odometry.h) and slip flag;
- * 10. outputs.
+ *  9. odometry update (mec_odometry.h) and slip flag: the residual n . rate_meas of the
+ *     measured rates, low-pass filtered (enum mec_ctl_slip);
+ * 10. outputs (mec_ctl_output_t: what the servo loop needs).
+ * Telemetry (world reference position, body-frame reference, feedforward torques, the
+ * odometry step's body velocity and unfiltered slip) is not computed per tick:
+ * mec_control_snapshot gives it for the last tick, with the same bits, at the telemetry rate.
  * When idle (no trajectory loaded, or after mec_control_stop) the voltages are zero and the
  * integrators stay cleared; odometry still runs.
  *
@@ -60,20 +64,45 @@ typedef struct mec_ctl_input {
     uint32_t enc_counts[MEC_WHEELS];
 } mec_ctl_input_t;
 
-/* Outputs of one tick. */
+/* Outputs of one tick: what the servo loop needs. Telemetry is mec_control_snapshot. */
 typedef struct mec_ctl_output {
     int32_t volt_q16[MEC_WHEELS];        /* motor voltages to apply, |.| <= supply limit */
     int32_t volt_ff_q16[MEC_WHEELS];     /* feedforward voltages (before feedback, saturation) */
-    int32_t torque_ff_q20[MEC_WHEELS];   /* feedforward torques, Q11.20 N m */
     int32_t rate_ref_q16[MEC_WHEELS];    /* reference wheel rates */
     int32_t rate_meas_q16[MEC_WHEELS];   /* measured rates (count delta / period), +-16384 rad/s */
-    int32_t slip_q16_rad_s;              /* slip residual of the measured rates */
+    int32_t slip_q16_rad_s;              /* filtered slip residual (MEC_CTL_SLIP_FILTER_SHIFT) */
     uint32_t flags;                      /* enum mec_ctl_flags */
     mec_status_t status;                 /* the tick's return value */
+} mec_ctl_output_t;
+
+/*
+ * Telemetry of the last tick (mec_control_snapshot): everything the tick no longer computes
+ * itself, with the same bits the tick computed before these moved out of it.
+ */
+typedef struct mec_ctl_snapshot {
+    mec_traj_ref_t ref;                  /* world-frame reference of the tick (idle: the pose at
+                                          * the tick's start, zero motion) */
     mec_body_vel_t nu_ref;               /* body-frame reference velocity */
     mec_body_acc_t acc_ref;              /* body-frame reference acceleration */
-    mec_traj_ref_t ref;                  /* world-frame reference */
-} mec_ctl_output_t;
+    int32_t torque_ff_q20[MEC_WHEELS];   /* feedforward torques, Q11.20 N m (mec_alloc_torques) */
+    int32_t odom_vel_q24[MEC_DOF];       /* measured body velocity of the last odometry step */
+    int32_t slip_step_q16_rad_s;         /* unfiltered slip residual of the tick's step (0 when
+                                          * odometry refused it) */
+    uint32_t tick;                       /* ctl->ticks after the tick described */
+} mec_ctl_snapshot_t;
+
+/*
+ * The slip flag. The per-tick residual r = n . phi_dot of quantised counts is not a slip
+ * signal: one count of one wheel in one period is already |n_i| 2 pi / (cpr T) (3 rad/s on a
+ * 2048-count encoder at 1 kHz), so the tick filters it, y += (r - y) / 2^MEC_CTL_SLIP_FILTER_SHIFT
+ * (a first-order low-pass with a time constant of about 16 periods), and flags |y| above the
+ * effective threshold of mec_geom_t (slip_flag_q16), which is never below the quantisation
+ * floor of the filtered residual (mec_geometry.h). A clean run of quantised counts therefore
+ * never raises the flag; a wheel whose counts run off by more than the threshold does.
+ */
+enum mec_ctl_slip {
+    MEC_CTL_SLIP_FILTER_SHIFT = MEC_CTL_SLIP_FLOOR_SHIFT
+};
 
 /*
  * The controller. All fields are owned by the mec_control_* functions; read them freely
@@ -89,6 +118,13 @@ typedef struct mec_ctl {
     uint32_t ticks;                  /* ticks since init (wraps) */
     uint32_t sat_ticks;              /* monotonic: ticks with supply saturation */
     uint32_t odom_faults;            /* monotonic: ticks whose counts odometry refused */
+    int32_t slip_filt_q16;           /* filtered slip residual, Q15.16 rad/s */
+    /* what mec_control_snapshot needs of the last tick */
+    int32_t last_tick;               /* 0 none since init/start/stop/set_params; else 1 + mode */
+    mec_status_t last_status;        /* the last tick's status */
+    uint32_t ref_index;              /* trajectory segment and time of the last tick's reference */
+    uint32_t ref_elapsed_us;
+    mec_pose_t ref_hold;             /* idle: the pose at the last tick's start */
 } mec_ctl_t;
 
 /*
@@ -133,15 +169,36 @@ void mec_control_stop(mec_ctl_t *ctl);
  *                         voltages are zero for this tick, the integrators hold, the flag
  *                         MEC_CTL_FLAG_ODOM_FAULT is set and odom_faults increments; the tick
  *                         is otherwise complete (time advances), so the loop can continue.
- * Cost: constant except at a segment switch (one segment computation); about 150 32x32->64
+ * Cost: constant except at a segment switch (one segment computation); about 130 32x32->64
  * multiplies with odometry, two sin/cos and, only when saturated, one 64/32 division.
- * Measured (docs/firmware-core.md, "Cost of one tick"): median about 1,630 instructions on
- * Cortex-M3/M4 and 10,500 on Cortex-M0+; a segment switch adds about 55,000 (M3/M4) and
- * 230,000 (M0+) unless the
- * trajectory was started with mec_control_start_cached. May be called from the timer
- * interrupt, provided nothing else uses *ctl meanwhile.
+ * Measured: docs/firmware-core.md, "Cost of one tick"; a segment switch adds about 55,000
+ * instructions (M3/M4) and 230,000 (M0+) unless the trajectory was started with
+ * mec_control_start_cached. May be called from the timer interrupt, provided nothing else
+ * uses *ctl meanwhile.
  */
 mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl_output_t *out);
+
+/*
+ * The world-frame reference of the last tick (positions evaluated here, not in the tick):
+ * equal, bit for bit, to what mec_traj_eval gave at that tick's time; when the last tick was
+ * idle, the pose at its start with zero motion. Valid until the next mec_control_start, _stop
+ * or _set_params.
+ * Returns MEC_OK, MEC_ERR_NULL, or MEC_ERR_STATE (no tick since init, start, stop or
+ * set_params; or the trajectory's segment buffer changed). Cost: about 20 products; after a
+ * segment switch of a trajectory started without a cache, one segment computation (about
+ * 55,000 instructions on M3/M4). Reentrant for a const *ctl; not inside the tick's interrupt.
+ */
+mec_status_t mec_control_reference(const mec_ctl_t *ctl, mec_traj_ref_t *ref);
+
+/*
+ * Telemetry of the last tick (mec_ctl_snapshot_t), computed from the stored state with the
+ * same functions and bits as the tick used to: the reference (mec_control_reference), its
+ * rotation to body axes, the feedforward torques, the odometry step's velocity and slip.
+ * Returns as mec_control_reference. Cost: measured in docs/firmware-core.md ("Cost of one
+ * tick"); at a 50 Hz telemetry rate it is a small fraction of a 1 kHz tick's budget. Not for
+ * the tick's interrupt (call it from the main loop, between ticks).
+ */
+mec_status_t mec_control_snapshot(const mec_ctl_t *ctl, mec_ctl_snapshot_t *snap);
 
 #ifdef __cplusplus
 }

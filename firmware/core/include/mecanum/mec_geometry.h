@@ -48,7 +48,15 @@ enum mec_geom_const {
     MEC_FRAC_CU = 24,       /* C_u N m/V and C_v N m s/rad, Q7.24 */
     MEC_FRAC_GAIN = 24,     /* kp: V per rad/s, Q7.24 */
     MEC_FRAC_GAIN_I = 30,   /* ki * period: V per rad/s per tick, Q1.30 */
-    MEC_FRAC_SAT_INV = 24   /* 1 / (|n_p| + |n_q|), Q7.24 */
+    MEC_FRAC_SAT_INV = 24,  /* 1 / (|n_p| + |n_q|), Q7.24 */
+    /* The control tick's slip filter: y += (r - y) / 2^shift (MEC_CTL_SLIP_FILTER_SHIFT of
+     * mec_control.h is this value) */
+    MEC_CTL_SLIP_FLOOR_SHIFT = 4,
+    MEC_FFV_COLS = 7,       /* columns of the fused feedforward rows (ffv_q) */
+    /* PI gains below which the per-term limits of the tick's PI cannot act (mec_control.c):
+     * 0.25 V per rad/s, and ki * period 2^-11 V per rad/s per tick */
+    MEC_GEOM_PI_FAST_KP_Q24 = 4194304,
+    MEC_GEOM_PI_FAST_KI_Q30 = 524288
 };
 
 /* The limits enforced by mec_geom_compute(); a value outside gives the code named. */
@@ -125,6 +133,19 @@ typedef struct mec_geom {
     int32_t ff_acc_q24[MEC_WHEELS][MEC_DOF];    /* N m per m/s^2, m/s^2, rad/s^2 */
     int32_t ff_cor_q24[MEC_WHEELS][2];          /* N m per m/s^2 */
     int32_t ff_cen_q30[MEC_WHEELS];             /* N m per (rad/s)^2 */
+    /*
+     * The same feedforward fused with the motor law, for the control tick
+     * (mec_alloc_ff_voltages): U = V_a (a_x, a_y, omega_dot) + V_q q(nu) + (C_v / C_u) K nu,
+     * q(nu) = (omega v_y, -omega v_x, -omega^2), V_a = ff_acc / C_u, V_q = (ff_cor, ff_cen) / C_u.
+     * Valid only when ffv_fused is 1 (every |V_a|, |V_q[:, 0:2]| < 256 V per m/s^2 and
+     * |V_q[:, 2]| < 16 V per (rad/s)^2); otherwise zero, and the tick computes the torques
+     * and the motor law one after the other.
+     */
+    /* one row per wheel, in the order the tick multiplies them: V_a (Q11.20 V per m/s^2,
+     * m/s^2, rad/s^2), V_q[:, 0:2] (Q11.20 V per m/s^2), V_q[:, 2] (Q5.26 V per (rad/s)^2),
+     * and C_v / C_u again (Q7.24 V per rad/s, = kv_q24), so that a wheel is one dot product */
+    int32_t ffv_q[MEC_WHEELS][MEC_FFV_COLS];
+    int32_t ffv_fused;                          /* 1 when the fused matrices are in use */
     int32_t cu_q24;                             /* C_u, N m per V (wheel side) */
     int32_t cv_q24;                             /* C_v, N m s per rad (wheel side) */
     int32_t inv_cu_q20;                         /* 1 / C_u, V per N m */
@@ -132,9 +153,16 @@ typedef struct mec_geom {
     int32_t supply_q16;                         /* supply limit, V, Q15.16 */
     int32_t kp_q24;                             /* PI proportional gain, V per rad/s */
     int32_t ki_dt_q30;                          /* ki * period, V per rad/s per tick */
+    int32_t pi_fast;                            /* 1: kp_q24 < MEC_GEOM_PI_FAST_KP_Q24 and
+                                                 * ki_dt_q30 < MEC_GEOM_PI_FAST_KI_Q30 */
     int32_t rate_per_count_q16;                 /* 2 pi / (cpr * period): rad/s per count/tick */
     int32_t rad_per_count_q30;                  /* 2 pi / cpr: wheel angle per count, rad */
-    int32_t slip_threshold_q16;                 /* rad/s; 0 disables the slip flag */
+    int32_t slip_threshold_q16;                 /* rad/s, the parameter; 0 disables the slip flag */
+    /* Quantisation floor of the control tick's filtered slip residual (mec_control.h):
+     * sum |n_i| rate_per_count / 2^MEC_CTL_SLIP_FLOOR_SHIFT plus 12 units of rounding, the
+     * largest |filtered residual| quantised counts of a rigid motion can give. */
+    int32_t slip_floor_q16;
+    int32_t slip_flag_q16;                      /* threshold in use: max(slip_threshold, floor); 0 off */
     uint32_t period_us;                         /* control period, us */
     /* Supply saturation (mec_alloc_saturate): |n_i|, sign of n_i and 1/(|n_p| + |n_q|). */
     int32_t null_abs_q30[MEC_WHEELS];

@@ -27,8 +27,9 @@ typedef struct mec_body_vel {
 } mec_body_vel_t;
 
 /*
- * Inverse kinematics: rate_q16[i] = (K nu)_i, Q15.16 rad/s, rounded to nearest, saturated to
- * int32_t (only reachable for body speeds far beyond any robot).
+ * Inverse kinematics: rate_q16[i] = (K nu)_i, Q15.16 rad/s, rounded to nearest, clamped to
+ * [-2^30, 2^30 - 1] (+-16384 rad/s, the range of the control tick's measured rates; only
+ * reachable for body speeds far beyond any robot).
  * Error against exact arithmetic on the same K: below 1e-5 rad/s for |K| entries < 512.
  * Cannot fail (geom must come from a successful mec_geom_compute; pointers non-NULL).
  * Cost: 12 32x32->64 multiplies. Reentrant, may be called from an interrupt.

@@ -105,6 +105,17 @@ typedef struct mec_traj_ref {
     int32_t alpha_q20_rad_s2;    /* psi_ddot */
 } mec_traj_ref_t;
 
+/* The per-tick part of the reference: heading, velocities and accelerations (no positions). */
+typedef struct mec_traj_motion {
+    mec_bangle_t psi;            /* heading, binary angle */
+    int32_t vx_q24_m_s;          /* x_dot, world */
+    int32_t vy_q24_m_s;          /* y_dot, world */
+    int32_t omega_q24_rad_s;     /* psi_dot */
+    int32_t ax_q20_m_s2;         /* x_ddot, world */
+    int32_t ay_q20_m_s2;         /* y_ddot, world */
+    int32_t alpha_q20_rad_s2;    /* psi_ddot */
+} mec_traj_motion_t;
+
 /* Coefficients of the active segment (axis 0 = x, 1 = y, 2 = psi). */
 typedef struct mec_traj_coef {
     int64_t x0_q32_m;                /* segment start position */
@@ -188,6 +199,27 @@ void mec_traj_seek(mec_traj_t *traj, uint64_t time_us);
  * Cost: 36 32x32->64 multiplies (Horner), nine shifts, no division. Reentrant, ISR-safe.
  */
 void mec_traj_eval(const mec_traj_t *traj, mec_traj_ref_t *ref);
+
+/*
+ * The per-tick part of mec_traj_eval: heading, velocities and accelerations at the current
+ * time, the same bits as the corresponding fields of mec_traj_eval; the positions x, y are not
+ * evaluated. Cannot fail. Cost: 27 Horner steps, six shifts, no division. Reentrant, ISR-safe.
+ */
+void mec_traj_eval_motion(const mec_traj_t *traj, mec_traj_motion_t *motion);
+
+/*
+ * The whole reference (as mec_traj_eval) at elapsed_us into segment index, where index is the
+ * active segment or one already left (index <= traj->index; index == count is the hold state
+ * after the end). For the active segment this is
+ * mec_traj_eval at that time; for a segment already left, its coefficients come from the cache
+ * (mec_traj_load_cached) or are recomputed from the segment buffer, which must be unchanged.
+ * Returns MEC_OK, MEC_ERR_NULL, MEC_ERR_ARG (index after the active segment, or elapsed_us
+ * beyond the segment's duration), MEC_ERR_STATE (the buffer changed: a segment
+ * left no longer passes its check). Cost: as mec_traj_eval, plus one segment check (about
+ * 55,000 instructions on Cortex-M3/M4) for a segment already left without a cache. For
+ * telemetry, not for an interrupt.
+ */
+mec_status_t mec_traj_eval_at(const mec_traj_t *traj, uint32_t index, uint32_t elapsed_us, mec_traj_ref_t *ref);
 
 /* 1 when finished, else 0. */
 uint32_t mec_traj_finished(const mec_traj_t *traj);

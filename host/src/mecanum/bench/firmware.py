@@ -19,6 +19,12 @@ median and maximum over every tick of the run, which passes through segment swit
 supply saturation. Per-stage counts (inclusive of callees) and a per-function profile are
 printed as a breakdown and written beside the figures (``<out stem>-breakdown.txt``).
 
+Telemetry: the tick computes only what the servo loop needs; the rest (world reference
+position, body-frame reference, feedforward torques, odometry velocity and unfiltered slip) is
+``mec_control_snapshot``, which the fixed-point image calls after every 20th tick
+(``bench_snapshot``: 50 Hz beside the 1 kHz tick). Its count is reported apart, per call and
+spread over the ticks at that rate, so that nothing moved out of the tick goes uncounted.
+
 Sizes: ``arm-none-eabi-size -t`` of each ``libmeccore.a`` (flash = text, that is
 .text + .rodata; RAM = .data + .bss) and ``sizeof`` of the controller struct, read from the
 image.
@@ -42,7 +48,8 @@ from .arm import ArmRunner, TARGETS
 from .inputs import DURATION_US
 
 __all__ = ["BenchError", "TickStats", "measure_ticks", "library_size", "run", "main",
-           "FIXED_TICK", "FLOAT_TICK", "FIXED_STAGES", "FLOAT_STAGES", "TICK_TARGETS"]
+           "FIXED_TICK", "FIXED_SNAPSHOT", "FLOAT_TICK", "FIXED_STAGES", "FLOAT_STAGES",
+           "TICK_TARGETS", "TELEMETRY_HZ", "TICK_HZ"]
 
 ROOT = Path(__file__).resolve().parents[4]
 
@@ -51,10 +58,15 @@ TICK_TARGETS = {"cortex-m4": 650, "cortex-m3": 1000, "cortex-m0plus": 3000}
 CPUS = ("cortex-m0plus", "cortex-m3", "cortex-m4")
 
 FIXED_TICK = "mec_control_tick"
+#: The telemetry of the last tick, counted apart from the tick (fixed-point image only).
+FIXED_SNAPSHOT = "mec_control_snapshot"
+#: Telemetry rate the snapshot's cost per tick is stated at, against the 1 kHz tick.
+TELEMETRY_HZ = 50
+TICK_HZ = 1000
 FLOAT_TICK = "ft_tick"
 #: Functions whose inclusive counts make the per-stage breakdown (those present in the image).
-FIXED_STAGES = ("mec_traj_eval", "mec_traj_advance", "mec_sincos", "mec_kin_inverse",
-                "mec_alloc_torques", "mec_alloc_voltages", "mec_alloc_saturate",
+FIXED_STAGES = ("mec_traj_eval_motion", "mec_traj_advance", "mec_sincos", "mec_kin_inverse",
+                "mec_alloc_ff_voltages", "mec_alloc_torques", "mec_alloc_voltages", "mec_alloc_saturate",
                 "mec_odom_update")
 FLOAT_STAGES = ("ft_traj_eval", "ft_traj_advance", "ft_kin_inverse", "ft_alloc", "ft_saturate",
                 "ft_odometry")
@@ -75,6 +87,14 @@ class TickStats:
     saturated_ticks: list[int] = field(default_factory=list)
     #: instructions per function body (exclusive), summed over the ticks without a switch
     flat: dict[str, int] = field(default_factory=dict)
+    #: instructions of each telemetry snapshot taken (one every TICK_HZ / TELEMETRY_HZ ticks)
+    snapshots: list[int] = field(default_factory=list)
+
+    def snapshot_per_tick(self) -> float:
+        """Mean snapshot cost spread over the ticks at the telemetry rate."""
+        if not self.snapshots:
+            return 0.0
+        return statistics.fmean(self.snapshots) * TELEMETRY_HZ / TICK_HZ
 
     @property
     def median(self) -> int:
@@ -92,10 +112,12 @@ class TickStats:
 
 
 def measure_ticks(elf: Path, target: str, tick_fn: str, stages: Sequence[str],
-                  ticks: int, flat: bool = False) -> TickStats:
+                  ticks: int, flat: bool = False, snapshot: bool = False) -> TickStats:
     """Run ``bench_setup`` then ``ticks`` times ``bench_plant`` + ``bench_tick``.
 
-    ``flat`` also collects the per-function profile of the ticks without a segment switch.
+    ``flat`` also collects the per-function profile of the ticks without a segment switch;
+    ``snapshot`` calls ``bench_snapshot`` (``mec_control_snapshot``) after every
+    TICK_HZ / TELEMETRY_HZ-th tick and counts it apart from the tick.
     """
     if ticks <= 0:
         raise ValueError(f"ticks: must be positive, got {ticks}")
@@ -127,6 +149,11 @@ def measure_ticks(elf: Path, target: str, tick_fn: str, stages: Sequence[str],
         last_index = index
         if runner.read_u32(runner.symbol("bench_last_flags").address) & 3:
             stats.saturated_ticks.append(k)
+        if snapshot and k % (TICK_HZ // TELEMETRY_HZ) == 0:
+            snap = runner.call("bench_snapshot", track=[FIXED_SNAPSHOT])
+            if snap.r0_signed != 0:
+                raise BenchError(f"{elf}: bench_snapshot returned status {snap.r0_signed} at tick {k}")
+            stats.snapshots.append(snap.inclusive[FIXED_SNAPSHOT])
     return stats
 
 
@@ -157,6 +184,11 @@ def _breakdown(title: str, stats: TickStats) -> list[str]:
     for name, counts in stats.stages.items():
         per_call = statistics.median_low(counts)
         lines.append(f"      {name:<24} median {per_call:>7}  max {max(counts):>7}")
+    if stats.snapshots:
+        lines.append(f"    telemetry {FIXED_SNAPSHOT} (not in the tick): median "
+                     f"{statistics.median_low(stats.snapshots)}, max {max(stats.snapshots)} per call "
+                     f"({len(stats.snapshots)} calls); at {TELEMETRY_HZ} Hz beside a {TICK_HZ} Hz tick "
+                     f"{stats.snapshot_per_tick():.1f} per tick")
     if stats.flat:
         steady = len(stats.counts) - len(stats.switch_ticks)
         lines.append("    per function body (exclusive), mean over ticks without a segment switch:")
@@ -195,7 +227,8 @@ def run(argv: Sequence[str]) -> int:
             if not p.is_file():
                 print(f"error: {p} is missing (run make bench)", file=sys.stderr)
                 return 2
-        fixed = measure_ticks(fixed_elf, cpu, FIXED_TICK, FIXED_STAGES, args.ticks, flat=True)
+        fixed = measure_ticks(fixed_elf, cpu, FIXED_TICK, FIXED_STAGES, args.ticks, flat=True,
+                              snapshot=True)
         flt = measure_ticks(float_elf, cpu, FLOAT_TICK, FLOAT_STAGES, args.ticks)
         limit = TICK_TARGETS[cpu]
         figures += [
@@ -207,6 +240,14 @@ def run(argv: Sequence[str]) -> int:
              "limit": limit, "pass": fixed.steady_max() <= limit},
             {"name": f"{cpu} fixed-point tick, max", "value": fixed.maximum,
              "unit": "instructions", "command": command},
+            {"name": f"{cpu} telemetry snapshot, median per call",
+             "value": int(statistics.median_low(fixed.snapshots)), "unit": "instructions",
+             "command": command},
+            {"name": f"{cpu} telemetry snapshot, max per call", "value": max(fixed.snapshots),
+             "unit": "instructions", "command": command},
+            {"name": f"{cpu} telemetry snapshot at {TELEMETRY_HZ} Hz, per {TICK_HZ} Hz tick",
+             "value": round(fixed.snapshot_per_tick(), 1), "unit": "instructions",
+             "command": command},
             {"name": f"{cpu} float tick, median", "value": flt.median,
              "unit": "instructions", "command": command},
             {"name": f"{cpu} float tick, max", "value": flt.maximum,

@@ -9,6 +9,8 @@ the log and re-raises.
 
 from __future__ import annotations
 
+import collections
+import select
 import socket
 import time
 from dataclasses import dataclass
@@ -17,7 +19,8 @@ from typing import Any, Callable
 
 from .writer import RunWriter
 
-__all__ = ["RunError", "RunResult", "LoggedLink", "execute_run", "status_line"]
+__all__ = ["RunError", "RunResult", "LoggedLink", "execute_run", "status_line", "check_start_pose",
+           "start_pose_error"]
 
 
 class RunError(ValueError):
@@ -42,6 +45,7 @@ class LoggedLink:
         self.writer = writer
         self.target = client.target
         self.on_message: Callable[[str, dict], None] | None = None
+        self._queue: collections.deque = collections.deque()
 
     def send(self, name: str, fields: dict[str, Any] | None = None) -> None:
         from ..link.mavlink import message_fields
@@ -62,18 +66,44 @@ class LoggedLink:
         self.writer.frame(raw)
         self.client.conn.write(raw)
 
+    def _read(self, timeout_s: float) -> None:
+        """Parses whatever the link holds into the queue, waiting at most timeout_s for it.
+
+        Reading the socket in blocks and parsing them with parse_buffer is several times faster
+        than pymavlink's recv_match (one select and one small read per message): at full
+        telemetry rate that is the difference between keeping up and pacing the robot
+        (mecanum.run.bench). A link without a file descriptor uses recv_match."""
+        conn = self.client.conn
+        fd = getattr(conn, "fd", None)
+        if fd is None:
+            m = conn.recv_match(blocking=True, timeout=max(timeout_s, 0.0))
+            if m is not None:
+                self._queue.append(m)
+            return
+        ready, _, _ = select.select([fd], [], [], max(timeout_s, 0.0))
+        if not ready:
+            return
+        data = conn.recv(65536)
+        if data:
+            msgs = conn.mav.parse_buffer(data)
+            if msgs:
+                self._queue.extend(msgs)
+
     def recv(self, types: str | list[str] | None = None, timeout_s: float = 1.0) -> tuple[str, dict] | None:
         want = None if types is None else ({types} if isinstance(types, str) else set(types))
         deadline = time.monotonic() + timeout_s
-        conn = self.client.conn
+        queue = self._queue
         while True:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                return None
-            m = conn.recv_match(blocking=True, timeout=min(left, 0.2))
-            if m is None or m.get_type() == "BAD_DATA":
+            if not queue:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                self._read(min(left, 0.2))
                 continue
+            m = queue.popleft()
             name = m.get_type()
+            if name == "BAD_DATA":
+                continue
             self.writer.frame(m.get_msgbuf())
             d = m.to_dict()
             d.pop("mavpackettype", None)
@@ -189,6 +219,9 @@ def execute_run(address: str, traj_path: str | Path, out_dir: str | Path, *, tra
         for name in ("TLM_POSE_HZ", "TLM_WHEEL_HZ", "TLM_TRAJ_HZ"):
             _set_param(link, name, telemetry_hz)
 
+        # ---- start pose ----
+        check_start_pose(link, seg.record_dicts()[0], params, timeout_s=max(2.0, 3.0 / telemetry_hz))
+
         # ---- arm and upload ----
         ack = link.command(cmd["MEC_CMD_ARM"])
         if ack["error"] != 0:
@@ -214,7 +247,11 @@ def execute_run(address: str, traj_path: str | Path, out_dir: str | Path, *, tra
         # ---- start and follow ----
         ack = link.command(cmd["MEC_CMD_START"], traj_id)
         if ack["error"] != 0:
-            raise RunError(f"the robot refused to start trajectory {traj_id}: {_sentence(ack['error'])}")
+            hint = ""
+            if ack["error"] == _enum("MEC_ERROR")["MEC_ERROR_STATE"] and ack["mode"] == mode["MEC_MODE_IDLE"]:
+                hint = (" (in IDLE this means the robot's pose is farther from the trajectory's start "
+                        "than START_TOL_MM / START_TOL_MRAD)")
+            raise RunError(f"the robot refused to start trajectory {traj_id}: {_sentence(ack['error'])}{hint}")
         started = True
         t_status = 0.0
         last_msg = time.monotonic()
@@ -269,6 +306,51 @@ def execute_run(address: str, traj_path: str | Path, out_dir: str | Path, *, tra
     if interrupted:
         raise KeyboardInterrupt
     return RunResult(writer.out_dir, writer.summary(True), interrupted)
+
+
+#: Start tolerances of a robot whose firmware has no START_TOL_* parameters (the firmware's
+#: defaults, firmware/app/mec_app.c).
+DEFAULT_START_TOL_MM = 50
+DEFAULT_START_TOL_MRAD = 100
+
+
+def start_pose_error(start: dict, pose_mm: tuple[float, float], heading_mrad: float) -> tuple[float, float]:
+    """(distance [mm], heading difference [mrad], wrapped to (-pi, pi]) between a start record
+    (wire units: x_um, y_um, psi_urad) and a pose from MEC_POSE / MEC_HEADING_VEL."""
+    import math
+
+    d_mm = math.hypot(start["x_um"] / 1000.0 - pose_mm[0], start["y_um"] / 1000.0 - pose_mm[1])
+    dpsi = start["psi_urad"] / 1e6 - heading_mrad / 1000.0
+    dpsi = (dpsi + math.pi) % (2.0 * math.pi) - math.pi
+    return d_mm, 1000.0 * dpsi
+
+
+def check_start_pose(link: LoggedLink, start: dict, params: dict, timeout_s: float = 2.0) -> None:
+    """Refuses (RunError, before anything is armed or uploaded) a trajectory whose start pose is
+    farther from the robot's odometry pose than the robot's START_TOL_MM / START_TOL_MRAD."""
+    tol_mm = params.get("START_TOL_MM", DEFAULT_START_TOL_MM)
+    tol_mrad = params.get("START_TOL_MRAD", DEFAULT_START_TOL_MRAD)
+    pose = heading = None
+    deadline = time.monotonic() + timeout_s
+    while (pose is None or heading is None) and time.monotonic() < deadline:
+        r = link.recv(["MEC_POSE", "MEC_HEADING_VEL"], deadline - time.monotonic())
+        if r is None:
+            break
+        if r[0] == "MEC_POSE":
+            pose = (float(r[1]["x_mm"]), float(r[1]["y_mm"]))
+        else:
+            heading = float(r[1]["psi_mrad"])
+    if pose is None or heading is None:
+        raise RunError(f"the robot sent no pose (MEC_POSE and MEC_HEADING_VEL) within {timeout_s:g} s, "
+                       "so the trajectory's start cannot be checked against it")
+    d_mm, dpsi_mrad = start_pose_error(start, pose, heading)
+    if d_mm > tol_mm or abs(dpsi_mrad) > tol_mrad:
+        raise RunError(
+            f"the trajectory starts at x {start['x_um'] / 1e6:.3f} m, y {start['y_um'] / 1e6:.3f} m, "
+            f"heading {start['psi_urad'] / 1e6:.3f} rad but the robot is at x {pose[0] / 1000:.3f} m, "
+            f"y {pose[1] / 1000:.3f} m, heading {heading / 1000:.3f} rad (odometry), {d_mm:.0f} mm and "
+            f"{abs(dpsi_mrad):.0f} mrad away, beyond START_TOL_MM = {tol_mm:g} mm or START_TOL_MRAD = "
+            f"{tol_mrad:g} mrad: move the robot there or make the trajectory start at its pose")
 
 
 def _sentence(code: int) -> str:

@@ -1,0 +1,135 @@
+"""``mecanum params list|get|set|save|load|diff``: the robot's parameters from the command line.
+
+Each handler returns the exit code: 0 done (diff: equal), 1 (diff only) different; failures
+raise ParamsError, which mecanum.cli prints as one sentence with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from .client import ParamClient
+from .errors import ParamsError
+
+__all__ = ["add_params_commands"]
+
+
+def _client(args: argparse.Namespace) -> ParamClient:
+    return ParamClient(args.connect, timeout_s=args.timeout)
+
+
+def _fmt_range(spec) -> str:
+    return "" if spec is None else f"[{spec.min}, {spec.max}]"
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from .table import param_specs
+
+    with _client(args) as c:
+        values = c.list()
+    try:
+        specs = param_specs()
+    except ParamsError:
+        specs = {}
+    w = max(len(n) for n in values) if values else 4
+    for name, v in values.items():
+        s = specs.get(name)
+        print(f"{name:<{w}}  {v:>11}  {'' if s is None else s.unit:<10}  {_fmt_range(s)}".rstrip())
+    print(f"{len(values)} parameters")
+    return 0
+
+
+def cmd_get(args: argparse.Namespace) -> int:
+    with _client(args) as c:
+        print(c.get(args.name))
+    return 0
+
+
+def _int_arg(text: str) -> int:
+    try:
+        return int(text, 0)
+    except ValueError:
+        raise ParamsError(f"VALUE must be an integer in the unit the parameter's name carries, "
+                          f"got {text!r}") from None
+
+
+def cmd_set(args: argparse.Namespace) -> int:
+    value = _int_arg(args.value)
+    with _client(args) as c:
+        old = c.get(args.name)
+        new = c.set(args.name, value)
+    print(f"{args.name} = {new} (was {old})")
+    return 0
+
+
+def cmd_save(args: argparse.Namespace) -> int:
+    from .files import save
+
+    with _client(args) as c:
+        values = save(c, args.file)
+    print(f"wrote {len(values)} parameters to {args.file}")
+    return 0
+
+
+def cmd_load(args: argparse.Namespace) -> int:
+    from .files import load, read_file
+
+    read_file(args.file)  # a file that does not parse fails before any connection
+    with _client(args) as c:
+        res = load(c, args.file)
+    for name, (old, new) in res.changed.items():
+        print(f"{name} = {new} (was {old})")
+    print(f"set {len(res.changed)} parameters, {res.unchanged} already equal")
+    return 0
+
+
+def cmd_diff(args: argparse.Namespace) -> int:
+    from .files import diff, read_file
+
+    entries = read_file(args.file)
+    with _client(args) as c:
+        robot = c.list()
+    d = diff(entries, robot)
+    for x in d:
+        print(x.line())
+    print(f"{len(d)} difference{'' if len(d) == 1 else 's'} between {args.file} and the robot")
+    return 1 if d else 0
+
+
+def add_params_commands(subparsers) -> argparse.ArgumentParser:
+    """Adds ``params`` and its actions to the top-level sub-parsers of mecanum.cli."""
+    p = subparsers.add_parser("params", help="list, get, set, save, load and diff the robot's parameters")
+    sub = p.add_subparsers(dest="params_command", metavar="ACTION")
+    sub.required = True
+
+    def common(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--connect", required=True, metavar="ADDRESS",
+                       help="pymavlink address of the robot, e.g. tcp:127.0.0.1:5760")
+        q.add_argument("--timeout", type=float, default=1.0, metavar="S",
+                       help="seconds to wait for each answer (default 1)")
+
+    q = sub.add_parser("list", help="every parameter: name, value, unit, range")
+    common(q)
+    q.set_defaults(func=cmd_list)
+    q = sub.add_parser("get", help="print one parameter's value")
+    q.add_argument("name", metavar="NAME", help="parameter name, e.g. WDG_TIMEOUT_MS")
+    common(q)
+    q.set_defaults(func=cmd_get)
+    q = sub.add_parser("set", help="set one parameter, read it back")
+    q.add_argument("name", metavar="NAME", help="parameter name, e.g. WDG_TIMEOUT_MS")
+    q.add_argument("value", metavar="VALUE", help="integer in the unit the name carries")
+    common(q)
+    q.set_defaults(func=cmd_set)
+    q = sub.add_parser("save", help="write every parameter to a YAML file")
+    q.add_argument("file", metavar="FILE", help="YAML file to write")
+    common(q)
+    q.set_defaults(func=cmd_save)
+    q = sub.add_parser("load", help="set the parameters of a YAML file that differ (all checked first)")
+    q.add_argument("file", metavar="FILE", help="YAML file (as save writes it)")
+    common(q)
+    q.set_defaults(func=cmd_load)
+    q = sub.add_parser("diff", help="differences between a YAML file and the robot (exit 1 if any)")
+    q.add_argument("file", metavar="FILE", help="YAML file (as save writes it)")
+    common(q)
+    q.set_defaults(func=cmd_diff)
+    return p

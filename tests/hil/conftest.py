@@ -1,0 +1,37 @@
+"""Fixtures of the HIL suite: the target (--target, docs/hil.md) and a MAVLink client on it."""
+
+from __future__ import annotations
+
+import pytest
+
+from mecanum.hil.pytest_plugin import pytest_addoption, target_spec  # noqa: F401  (the option)
+from mecanum.hil.target import parse_target
+from mecanum.hil import TargetUnavailable
+
+
+@pytest.fixture(scope="session")
+def target_name(pytestconfig) -> str:
+    return target_spec(pytestconfig)
+
+
+def start_target(spec: str):
+    """A started target, or a skip with the sentence saying what the machine lacks."""
+    t = parse_target(spec)
+    try:
+        return t.start()
+    except TargetUnavailable as exc:
+        pytest.skip(str(exc))
+
+
+@pytest.fixture
+def robot(target_name):
+    """(target, client): a fresh robot per test on the chosen target, and a MavClient on it."""
+    from mecanum.sitl import MavClient
+
+    t = start_target(target_name)
+    c = MavClient(t.address)
+    try:
+        yield t, c
+    finally:
+        c.close()
+        t.stop()
