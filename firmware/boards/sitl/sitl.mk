@@ -6,7 +6,8 @@
 #   bench-sitl   real-time factor in lockstep on a 60 s figure-eight -> build/bench/sitl.json
 #   sitl-test    firmware/app/ scanned like the core (fw-purity's source and ARM symbol rules), then
 #                tests/sitl/c/test_app*.c (application state machine in closed loop with the
-#                plant; the application behind MAVLink), built and run with gcc -O2, clang -O2 and gcc ASan+UBSan; the SITL
+#                plant; the application behind MAVLink and CAN) and test_slcan.c (SITL's slcan
+#                parser), built and run with gcc -O2, clang -O2 and gcc ASan+UBSan; the SITL
 #                program also built with clang, all with the strict warning set FW_WARN
 #
 # Nothing generated is committed: the MAVLink headers come from transport.mk's proto-gen.
@@ -24,6 +25,7 @@ SITL_HDRS  := $(wildcard $(SITL_APP)/*.h $(SITL_SIM)/*.h $(SITL_DIR)/*.h $(SITL_
 # sources as the robot's image, with the same warnings.
 SITL_DEFS  := -D_DEFAULT_SOURCE
 SITL_BIN_SRCS := $(SITL_DIR)/sitl_main.c $(SITL_DIR)/sitl_hal.c $(SITL_STORE)/mec_storage.c $(SITL_APP)/mec_app_mav.c $(SITL_APP_SRCS) \
+                 $(SITL_DIR)/sitl_slcan.c $(SITL_APP)/mec_app_can.c \
                  $(SITL_SIM_SRCS) $(TR_DIR)/mec_link.c $(TR_DIR)/mec_mavlink_status.c $(TR_DIR)/mec_f32.c \
                  $(TR_GEN)/can/mecanum_can.c $(FW_SRCS)
 SITL_INC   := -I$(SITL_APP) -I$(SITL_SIM) -I$(SITL_HAL) -I$(SITL_DIR) -I$(SITL_STORE) $(TR_ECHO_INC)
@@ -45,7 +47,7 @@ $(SITL_OUT)/libmecplant.so: $(SITL_SIM)/plant.c $(SITL_SIM)/plant.h $(SITL_DIR)/
 	gcc $(FW_WARN) -O2 -fPIC -shared $(SITL_DEFS) $(SITL_SIM)/plant.c -lm -o $@
 
 # ---- C tests of the application, three builds ---------------------------------------------
-SITL_TESTS := $(sort $(wildcard $(ROOT)/tests/sitl/c/test_app*.c))
+SITL_TESTS := $(sort $(wildcard $(ROOT)/tests/sitl/c/test_app*.c) $(wildcard $(ROOT)/tests/sitl/c/test_slcan.c))
 SITL_TEST_CFGS := gcc clang asan-ubsan
 SITL_CC_gcc := gcc
 SITL_CC_clang := clang
@@ -55,7 +57,8 @@ SITL_TFLAGS_clang := -O2
 SITL_TFLAGS_asan-ubsan := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all
 
 # Every test links the application, the plant, the MAVLink adapter and the core.
-SITL_TEST_SRCS := $(SITL_APP_SRCS) $(SITL_APP)/mec_app_mav.c $(SITL_SIM_SRCS) $(TR_DIR)/mec_link.c \
+SITL_TEST_SRCS := $(SITL_APP_SRCS) $(SITL_APP)/mec_app_mav.c $(SITL_APP)/mec_app_can.c $(SITL_DIR)/sitl_slcan.c \
+                  $(SITL_SIM_SRCS) $(TR_DIR)/mec_link.c \
                   $(TR_DIR)/mec_mavlink_status.c $(TR_DIR)/mec_f32.c $(TR_GEN)/can/mecanum_can.c $(FW_SRCS)
 define SITL_TEST_RULES
 $(SITL_OUT)/test/$(1)/%: $(ROOT)/tests/sitl/c/%.c $(SITL_TEST_SRCS) $(SITL_HDRS) $(TR_C_DEPS) $(SITL_DIR)/sitl.mk
@@ -70,7 +73,8 @@ SITL_TEST_BINS := $(foreach c,$(SITL_TEST_CFGS),$(patsubst $(ROOT)/tests/sitl/c/
 # or absolute addresses), with the same source scan as fw-purity.
 # It is also compiled for the ARM parts (no FPU and FPU), and the objects must not reference a
 # float/double or allocation helper.
-SITL_APP_ARM_OBJS := $(foreach c,cortex-m0plus cortex-m4,$(SITL_OUT)/arm/$(c)/mec_app.o $(SITL_OUT)/arm/$(c)/mec_app_mav.o)
+SITL_APP_ARM_OBJS := $(foreach c,cortex-m0plus cortex-m4,$(SITL_OUT)/arm/$(c)/mec_app.o $(SITL_OUT)/arm/$(c)/mec_app_mav.o \
+                       $(SITL_OUT)/arm/$(c)/mec_app_can.o)
 define SITL_ARM_RULE
 $(SITL_OUT)/arm/$(1)/%.o: $(SITL_APP)/%.c $(SITL_HDRS) $(TR_C_DEPS) $(SITL_DIR)/sitl.mk
 	@mkdir -p $$(@D)

@@ -34,6 +34,11 @@
  *                 stall:W (wheel W's driver output held at 0 V), sag:F (supply at F times nominal)
  *   --inject      accept MAVLink's COMMAND_LONG MAV_CMD_INJECT_FAILURE (see inject_failure);
  *                 without it the command is denied
+ *   --can-slcan PORT  the CAN bus as slcan adapters on tcp:127.0.0.1:PORT (sitl_slcan.h; python-can
+ *                 interface slcan, channel socket://127.0.0.1:PORT), the application behind it
+ *                 (mec_app_can.h) beside MAVLink
+ *   --can-if NAME the CAN bus on SocketCAN interface NAME (vcan0), where the platform has one
+ *   --can-node N  the robot's CAN node id (default 1)
  * On exit it prints one line: "sitl: ticks <n> sim_s <t> wall_s <w> rtf <sim/wall>".
  */
 #define _POSIX_C_SOURCE 200809L
@@ -44,11 +49,13 @@
 #include <string.h>
 #include <time.h>
 
+#include "mec_app_can.h"
 #include "mec_app_mav.h"
 #include "mecanum/mec_params.h"
 #include "mec_storage.h"
 #include "plant_params.h"
 #include "sitl_hal.h"
+#include "sitl_slcan.h"
 
 #ifndef MEC_FW_VERSION_MAJOR
 #error "MEC_FW_VERSION_MAJOR, _MINOR, _PATCH and MEC_BUILD_HASH are set by the build"
@@ -80,6 +87,11 @@ static mec_upload_t g_upload;
 static mec_traj_t g_check_traj;
 static mec_app_t g_app;
 static mec_app_mav_t g_mav;
+/* CAN: the application behind it and the buses it is served on (either or both). */
+static mec_app_can_t g_can;
+static sitl_slcan_bus_t g_can_bus;
+static sitl_socketcan_t g_socketcan;
+static int g_can_on;
 static plant_t g_plant;
 static volatile sig_atomic_t g_stop;
 static sitl_fault_t g_faults[MAX_FAULTS];
@@ -109,6 +121,24 @@ static void send_msg(void *ctx, const mavlink_message_t *m)
     const uint16_t n = mavlink_msg_to_send_buffer(b, m);
     (void)ctx;
     (void)mec_hal_serial_write(b, n);
+}
+
+static void can_send(void *ctx, const mec_can_frame_t *f)
+{
+    (void)ctx;
+    (void)sitl_slcan_bus_send(&g_can_bus, f);
+    if (g_socketcan.fd >= 0) {
+        (void)sitl_socketcan_send(&g_socketcan, f);
+    }
+}
+
+static void can_to_robot(void *ctx, const mec_can_frame_t *f)
+{
+    (void)ctx;
+    mec_app_can_receive(&g_can, f);
+    /* The MAVLink side's copy of the robot parameters follows what CAN set (mec_app_can.h). */
+    g_mav.params = g_app.ctl.params;
+    g_mav.geom = g_app.ctl.geom;
 }
 
 static double wall_s(void)
@@ -434,7 +464,7 @@ static int usage(const char *why, const char *arg)
     fprintf(stderr, "usage: mecanum-sitl [--tcp PORT] [--udp PORT] [--speedup X | --lockstep] "
                     "[--duration S] [--sysid N] [--noise COUNTS] [--seed N] [--traction N] "
                     "[--param NAME=VALUE]... [--params FILE] [--flash FILE] [--flash-cut N] "
-                    "[--fault WHEN:KIND[:ARG...]]... [--inject]\n");
+                    "[--fault WHEN:KIND[:ARG...]]... [--inject] [--can-slcan PORT] [--can-if NAME] [--can-node N]\n");
     return 2;
 }
 
@@ -471,6 +501,9 @@ int main(int argc, char **argv)
     int i;
     mavlink_message_t rx_msg;
     mavlink_status_t rx_status;
+    unsigned long can_slcan_port = 0u;
+    unsigned long can_node = 1u;
+    const char *can_if = NULL;
 
     memset(&hc, 0, sizeof hc);
     memset(&sinfo, 0, sizeof sinfo);
@@ -505,6 +538,11 @@ int main(int argc, char **argv)
         } else if (strcmp(a, "--flash") == 0 && next[0] != '\0') {
             flash_path = next;
         } else if (strcmp(a, "--flash-cut") == 0 && parse_u(next, 0xFFFFFFFFul, &flash_cut) == 0) {
+        } else if (strcmp(a, "--can-slcan") == 0 && parse_u(next, 65535u, &can_slcan_port) == 0 &&
+                   can_slcan_port >= 1u) {
+        } else if (strcmp(a, "--can-if") == 0 && next[0] != '\0') {
+            can_if = next;
+        } else if (strcmp(a, "--can-node") == 0 && parse_u(next, 127u, &can_node) == 0 && can_node >= 1u) {
         } else if (strcmp(a, "--param") == 0) {
             if (param_arg(next) != 0) {
                 return usage("bad parameter", next);
@@ -521,8 +559,8 @@ int main(int argc, char **argv)
             return usage("bad option or value", a);
         }
     }
-    if (hc.tcp_port == 0u && hc.udp_port == 0u) {
-        return usage("no link: give --tcp or --udp a port", NULL);
+    if (hc.tcp_port == 0u && hc.udp_port == 0u && can_slcan_port == 0u && can_if == NULL) {
+        return usage("no link: give --tcp, --udp, --can-slcan or --can-if", NULL);
     }
     if (flash_cut != 0u && flash_path == NULL) {
         return usage("--flash-cut needs --flash FILE", NULL);
@@ -604,6 +642,27 @@ int main(int argc, char **argv)
     id.build_hash = (uint64_t)MEC_BUILD_HASH;
     (void)mec_app_mav_init(&g_mav, &g_app, &id, (uint8_t)sysid, 1u, (uint8_t)MAVLINK_COMM_1, send_msg, NULL);
     memset(&rx_status, 0, sizeof rx_status);
+    g_socketcan.fd = -1;
+    g_can_bus.listen_fd = -1;
+    if (can_slcan_port != 0u || can_if != NULL) {
+        g_can_on = 1;
+        (void)mec_app_can_init(&g_can, &g_app, &id, (uint8_t)can_node, can_send, NULL);
+        if (can_slcan_port != 0u &&
+            sitl_slcan_bus_open(&g_can_bus, (uint16_t)can_slcan_port, can_to_robot, NULL) != SITL_CAN_OK) {
+            fprintf(stderr, "mecanum-sitl: --can-slcan: cannot listen on tcp:127.0.0.1:%lu: %s\n", can_slcan_port,
+                    strerror(errno));
+            return 1;
+        }
+        if (can_if != NULL) {
+            const int cst = sitl_socketcan_open(&g_socketcan, can_if);
+            if (cst != SITL_CAN_OK) {
+                fprintf(stderr, "mecanum-sitl: --can-if: %s: %s\n", can_if,
+                        cst == SITL_CAN_ERR_ABSENT ? "no such CAN interface (SocketCAN absent, or no vcan module)"
+                                                   : (cst == SITL_CAN_ERR_ARG ? "bad interface name" : strerror(errno)));
+                return 2;
+            }
+        }
+    }
 
     (void)signal(SIGINT, on_signal);
     (void)signal(SIGTERM, on_signal);
@@ -611,6 +670,9 @@ int main(int argc, char **argv)
     max_ticks = duration_s > 0.0 ? (uint64_t)(duration_s * 1e6 / (double)hc.period_us + 0.5) : 0u;
     printf("sitl: tcp %u udp %u speedup %g storage %s seq %lu\n", (unsigned)hc.tcp_port, (unsigned)hc.udp_port,
            speedup, flash_path != NULL ? storage_word(storage_st) : "none", (unsigned long)sinfo.seq);
+    if (g_can_on) {
+        printf("sitl: can slcan %lu socketcan %s node %lu\n", can_slcan_port, can_if != NULL ? can_if : "-", can_node);
+    }
     fflush(stdout);
     t0 = wall_s();
     while (!g_stop && (max_ticks == 0u || ticks < max_ticks)) {
@@ -623,6 +685,10 @@ int main(int argc, char **argv)
          * otherwise cost more than the tick and the plant together. */
         if (paced || ticks % POLL_UNPACED == 0u) {
             sitl_hal_poll_io();
+            if (g_can_on) {
+                sitl_slcan_bus_poll(&g_can_bus);
+                sitl_socketcan_poll(&g_socketcan, can_to_robot, NULL);
+            }
         }
         while ((n = mec_hal_serial_read(buf, (uint32_t)sizeof buf)) > 0) {
             int32_t k;
@@ -666,6 +732,9 @@ int main(int argc, char **argv)
         }
         (void)mec_hal_motors_set(duty);
         sitl_hal_advance();
+        if (g_can_on) {
+            mec_app_can_after_tick(&g_can, 0); /* before MAVLink's, which consumes (mec_app_can.h) */
+        }
         mec_app_mav_after_tick(&g_mav);
         ++ticks;
         {
@@ -698,6 +767,8 @@ int main(int argc, char **argv)
         printf("sitl: ticks %llu sim_s %.3f wall_s %.3f rtf %.1f\n", (unsigned long long)ticks, sim, w,
                w > 0.0 ? sim / w : 0.0);
     }
+    sitl_slcan_bus_close(&g_can_bus);
+    sitl_socketcan_close(&g_socketcan);
     sitl_hal_close();
     return 0;
 }

@@ -404,6 +404,24 @@ static inline int32_t hstep(int32_t e, int32_t acc, int32_t v)
     int32_t r;
     __asm__("smmlar %0, %1, %2, %3" : "=r"(r) : "r"(acc), "r"(v), "r"(e));
     return r;
+#elif MEC_FIX_MUL_16X16
+    /* Without a long multiply (ARMv6-M): only the high word is needed, so the 16-bit limb
+     * products are summed into it directly, with the carries out of the low word kept by hand:
+     * acc v = ah vh 2^32 + (ah vl + al vh) 2^16 + al vl, and m 2^16 = (m >> 16) 2^32 +
+     * (m mod 2^16) 2^16. The same value as below, modulo 2^32. */
+    const int32_t ah = mec_ctl_asr16(acc);
+    const int32_t vh = mec_ctl_asr16(v);
+    const uint32_t al = (uint32_t)acc & 0xFFFFu;
+    const uint32_t vl = (uint32_t)v & 0xFFFFu;
+    const uint32_t p0 = al * vl;
+    const int32_t m1 = ah * (int32_t)vl;
+    const int32_t m2 = (int32_t)al * vh;
+    const uint32_t lo0 = p0 + 0x80000000u;
+    const uint32_t lo1 = lo0 + ((uint32_t)m1 << 16);
+    const uint32_t lo2 = lo1 + ((uint32_t)m2 << 16);
+    const uint32_t hi = (uint32_t)e + (uint32_t)(ah * vh) + (uint32_t)mec_ctl_asr16(m1) + (uint32_t)mec_ctl_asr16(m2) +
+                        ((lo0 < p0) ? 1u : 0u) + ((lo1 < lo0) ? 1u : 0u) + ((lo2 < lo1) ? 1u : 0u);
+    return mec_s32_from_u32(hi);
 #else
     const uint64_t t = ((uint64_t)(uint32_t)e << 32) + 0x80000000u + (uint64_t)mec_ctl_mul64(acc, v);
     return mec_s32_from_u32((uint32_t)(t >> 32));

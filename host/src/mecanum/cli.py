@@ -47,15 +47,73 @@ def _cmd_firmware_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _confirm(image: str, address: str, timeout_s: float) -> int:
+    """Prints the confirmation sentence; 1 on a mismatch, 2 when nothing answers."""
+    from .image import ConfirmError, confirm, confirm_line
+
+    try:
+        result = confirm(image, address, timeout_s)
+    except ConfirmError as exc:
+        if not exc.mismatch:
+            raise CliError(str(exc)) from exc
+        print(f"mecanum firmware: {exc}", file=sys.stderr)
+        return 1
+    print(confirm_line(image, address, result))
+    return 0
+
+
 def _cmd_firmware_flash(args: argparse.Namespace) -> int:
+    import shlex
+
     from .image import FlashError, flash
 
     try:
-        cmd = flash(args.image, args.tool)
+        res = flash(args.image, args.tool)
     except FlashError as exc:
         raise CliError(str(exc)) from exc
-    print("ran: " + " ".join(cmd))
-    return 0
+    for cmd in res.commands:
+        print("ran: " + shlex.join(cmd))
+    print(f"verified: {res.verified}")
+    print(f"reset: {res.reset}")
+    if args.connect is None:
+        print("not confirmed: give --connect ADDRESS to check the identity of the running firmware")
+        return 0
+    return _confirm(args.image, args.connect, args.timeout)
+
+
+def _cmd_firmware_confirm(args: argparse.Namespace) -> int:
+    return _confirm(args.image, args.connect, args.timeout)
+
+
+def _cmd_qemu(args: argparse.Namespace) -> int:
+    from .qemu import run_foreground
+
+    return run_foreground(args.image, args.tcp, plant=not args.no_plant)
+
+
+def hil_suite_dir() -> Path:
+    """tests/hil of the repository this package is installed from (editable install)."""
+    return Path(__file__).resolve().parents[3] / "tests" / "hil"
+
+
+def _cmd_hil(args: argparse.Namespace) -> int:
+    import shlex
+    import subprocess
+
+    from .hil.target import parse_target
+
+    suite = hil_suite_dir()
+    if not (suite / "conftest.py").is_file():
+        raise CliError(f"no HIL suite at {suite}: mecanum hil runs tests/hil of a repository checkout "
+                       "(an installed package does not carry it)")
+    parse_target(args.target)  # a malformed spec is refused here, with the forms it takes
+    extra = list(args.pytest_args or [])
+    if extra and extra[0] == "--":
+        extra = extra[1:]
+    root = suite.parents[1]
+    cmd = [sys.executable, "-m", "pytest", str(suite.relative_to(root)), "--target", args.target, *extra]
+    print(f"running (in {root}): {shlex.join(cmd)}", flush=True)
+    return subprocess.call(cmd, cwd=root)
 
 
 def _cmd_profiles(args: argparse.Namespace) -> int:
@@ -90,20 +148,50 @@ def build_parser() -> argparse.ArgumentParser:
     thesis.add_argument("--out", default="build/thesis", help="output directory")
     thesis.set_defaults(func=_cmd_thesis)
 
-    fw = sub.add_parser("firmware", help="read a firmware image's header, or flash the robot")
+    fw = sub.add_parser("firmware", help="read a firmware image's header, flash the robot, confirm what runs")
     fw_sub = fw.add_subparsers(dest="firmware_command", metavar="ACTION")
     fw_sub.required = True
     info = fw_sub.add_parser("info", help="print and check the header of an ELF, HEX or BIN image")
     info.add_argument("image")
     info.set_defaults(func=_cmd_firmware_info)
     fl = fw_sub.add_parser(
-        "flash", help="program the robot's controller (checks the image and the probe first)"
+        "flash", help="program the robot's controller, verify what was written, reset (and confirm)"
     )
-    fl.add_argument("image", help="the robot image (.elf or .hex)")
+    fl.add_argument("image", help="the robot image (.elf or .hex; a .bin goes to dfu-util)")
     from .image import TOOLS  # stdlib only: cheap to import when the parser is built
 
     fl.add_argument("--tool", choices=TOOLS, help="flashing tool (default: the first installed)")
+    fl.add_argument("--connect", metavar="ADDRESS",
+                    help="then confirm: ask the robot at this pymavlink address for its identity")
+    fl.add_argument("--timeout", type=float, default=10.0, metavar="S",
+                    help="seconds to wait for the restarted robot's identity (default 10)")
     fl.set_defaults(func=_cmd_firmware_flash)
+    cf = fw_sub.add_parser(
+        "confirm", help="check that the running robot's identity is the image header's"
+    )
+    cf.add_argument("image", help="the image the robot should run (.elf, .hex or .bin)")
+    cf.add_argument("--connect", metavar="ADDRESS", required=True,
+                    help="pymavlink address of the robot, e.g. /dev/ttyACM0,921600 or tcp:127.0.0.1:5760")
+    cf.add_argument("--timeout", type=float, default=10.0, metavar="S",
+                    help="seconds to wait for the identity (default 10)")
+    cf.set_defaults(func=_cmd_firmware_confirm)
+
+    qm = sub.add_parser("qemu", help="run the QEMU image in the foreground, MAVLink on TCP (Ctrl-C stops it)")
+    qm.add_argument("image", nargs="?", default=None,
+                    help="the QEMU image (default: build/stm32f4/qemu/mec_qemu.elf)")
+    qm.add_argument("--tcp", type=int, default=5760, metavar="PORT",
+                    help="TCP port to listen on (default 5760; 0: a free one)")
+    qm.add_argument("--no-plant", action="store_true",
+                    help="USART1 straight on TCP, without the host-side plant (encoders stay at 0)")
+    qm.set_defaults(func=_cmd_qemu)
+
+    from .hil.target import TARGET_HELP
+
+    hl = sub.add_parser("hil", help="run the HIL suite (tests/hil) on SITL, QEMU or a robot")
+    hl.add_argument("--target", default="sitl", metavar="TARGET", help=TARGET_HELP)
+    hl.add_argument("pytest_args", nargs=argparse.REMAINDER, metavar="-- PYTEST_ARG ...",
+                    help="further pytest arguments after --, e.g. -- -x -k upload")
+    hl.set_defaults(func=_cmd_hil)
 
     profiles = sub.add_parser("profiles", help="list the robot profiles in shared/profiles")
     profiles.set_defaults(func=_cmd_profiles)

@@ -82,7 +82,10 @@ def add_run_commands(subparsers) -> None:
     r = subparsers.add_parser("run", help="run a trajectory file on a robot (or SITL) and log the run")
     r.add_argument("traj_file", metavar="TRAJ_FILE", help="trajectory file (mecanum traj make ...)")
     r.add_argument("--connect", required=True, metavar="ADDRESS",
-                   help="pymavlink address of the robot, e.g. tcp:127.0.0.1:5760")
+                   help="the robot: a pymavlink address (tcp:127.0.0.1:5760, udp:..., "
+                        "/dev/ttyACM0,921600) or can:SPEC for CAN through python-can "
+                        "(can:interface=slcan,channel=socket://127.0.0.1:5761,node=1; bare "
+                        "can: takes python-can's own configuration)")
     r.add_argument("--out", metavar="DIR", help="run directory (default: build/runs/run-DATE-TIME)")
     r.add_argument("--traj-id", type=int, default=1, help="trajectory id for the upload, 1 .. 65535 (default 1)")
     r.add_argument("--telemetry-hz", type=int, default=50,

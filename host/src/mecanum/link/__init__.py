@@ -7,6 +7,7 @@
 ``limits``       value ranges of every field, read from the DBC
 ``identity``     the protocol-hash check of MEC_IDENTITY
 ``upload``       the host's side of the trajectory upload session (HostUpload)
+``canbus``       the robot on any python-can bus, configured the python-can way (CanLink)
 ``bench``        upload time and wire efficiency against the MAVLink mission protocol
 """
 

@@ -7,10 +7,10 @@
 - ``report``: the plots of a run directory.
 """
 
-from .follow import LoggedLink, RunError, RunResult, execute_run
+from .follow import CanLoggedLink, LoggedLink, RunError, RunResult, execute_run
 from .report import read_table, write_report
 from .stats import RunStats, fault_names
 from .writer import RunWriter, RunWriterError, message_units
 
-__all__ = ["RunWriter", "RunWriterError", "message_units", "RunStats", "fault_names", "LoggedLink",
+__all__ = ["RunWriter", "RunWriterError", "message_units", "RunStats", "fault_names", "LoggedLink", "CanLoggedLink",
            "RunError", "RunResult", "execute_run", "read_table", "write_report"]

@@ -1,7 +1,11 @@
 """One run on a robot: identity check, parameter snapshot, arm, upload, start, follow, stop.
 
-``execute_run`` drives a robot (SITL or real) reached at a pymavlink address and writes the run
-directory (mecanum.run.writer) as it goes. Every frame either way passes through ``LoggedLink``,
+``execute_run`` drives a robot (SITL or real) reached at a pymavlink address, or on a CAN bus
+(address ``can:SPEC``, SPEC the keyword arguments of ``can.Bus`` as ``key=value,...`` plus
+``node=N``, the robot's node id, default 1; ``can:`` alone uses python-can's own configuration:
+``~/.canrc``, ``CAN_INTERFACE``, ``CAN_CHANNEL``), and writes the run directory
+(mecanum.run.writer) as it goes. Over CAN the raw frames go to ``run.asc`` (python-can's ASC
+writer) instead of ``run.tlog``. Every frame either way passes through ``LoggedLink``,
 so the telemetry log holds the whole conversation. Failures raise ``RunError`` (a ValueError)
 with one sentence; Ctrl-C (KeyboardInterrupt) during the run tells the robot to stop, closes
 the log and re-raises.
@@ -19,8 +23,8 @@ from typing import Any, Callable
 
 from .writer import RunWriter
 
-__all__ = ["RunError", "RunResult", "LoggedLink", "execute_run", "status_line", "check_start_pose",
-           "start_pose_error"]
+__all__ = ["RunError", "RunResult", "LoggedLink", "CanLoggedLink", "execute_run", "status_line",
+           "check_start_pose", "start_pose_error"]
 
 
 class RunError(ValueError):
@@ -123,6 +127,83 @@ class LoggedLink:
         raise RunError(f"the robot did not acknowledge command {cmd} within {timeout_s:g} s")
 
 
+class CanLoggedLink:
+    """LoggedLink's interface on a CAN bus (mecanum.link.canbus.CanLink): every frame either way
+    goes to the CanLink's log, every message of the robot to the RunWriter's tables."""
+
+    def __init__(self, client: Any, writer: RunWriter) -> None:
+        self.client = client
+        self.writer = writer
+        self.target: dict[str, int] = {}  # CAN addresses the robot by its node id
+        self.on_message: Callable[[str, dict], None] | None = None
+
+    def send(self, name: str, fields: dict[str, Any] | None = None) -> None:
+        self.client.send(name, fields)
+
+    def recv(self, types: str | list[str] | None = None, timeout_s: float = 1.0) -> tuple[str, dict] | None:
+        want = None if types is None else ({types} if isinstance(types, str) else set(types))
+        deadline = time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0:
+            r = self.client.recv(None, left)
+            if r is None:
+                return None
+            name, d = r
+            self.writer.message(name, d)
+            if self.on_message is not None:
+                self.on_message(name, d)
+            if want is None or name in want:
+                return name, d
+        return None
+
+    command = LoggedLink.command
+
+
+def _can_client(address: str) -> Any:
+    from ..link.canbus import CanLink, parse_can_spec
+    from ..link.errors import LinkError
+
+    try:
+        kwargs = parse_can_spec(address[len("can:"):])
+        node = kwargs.pop("node", 1)
+        return CanLink(node, **kwargs)
+    except LinkError as exc:
+        raise RunError(f"--connect {address!r}: {exc}") from None
+
+
+def _can_params(link: CanLoggedLink, timeout_s: float = 0.5) -> dict[str, float]:
+    """Every parameter of the host's table (mecanum.params.param_specs) the robot answers by
+    index with MEC_PARAM_GET, by name."""
+    from ..params import param_specs
+
+    params: dict[str, float] = {}
+    for name, spec in param_specs().items():
+        link.send("MEC_PARAM_GET", {"index": spec.index})
+        deadline = time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0:
+            r = link.recv("MEC_PARAM_VALUE", left)
+            if r is not None and r[1]["index"] == spec.index:
+                if r[1]["error"] == 0:
+                    params[name] = float(r[1]["value"])
+                break
+    return dict(sorted(params.items()))
+
+
+def _can_set_param(link: CanLoggedLink, name: str, value: int) -> None:
+    from ..params import param_specs
+
+    index = param_specs()[name].index
+    link.send("MEC_PARAM_SET", {"index": index, "value": value})
+    deadline = time.monotonic() + 2.0
+    while (left := deadline - time.monotonic()) > 0:
+        r = link.recv("MEC_PARAM_VALUE", left)
+        if r is not None and r[1]["index"] == index:
+            if r[1]["error"] != 0 or r[1]["value"] != value:
+                raise RunError(f"the robot refused {name} = {value} (it keeps {r[1]['value']}: "
+                               f"{_sentence(r[1]['error'])})")
+            return
+    raise RunError(f"the robot did not answer the setting of {name}")
+
+
 @dataclass
 class RunResult:
     out_dir: Path
@@ -182,18 +263,22 @@ def execute_run(address: str, traj_path: str | Path, out_dir: str | Path, *, tra
     tf = T.read(traj_path)  # TrajFileError (a ValueError) names the file
     seg = tf.segmented
     duration_s = seg.duration_s
-    _check_reachable(address, identity_timeout_s)
+    on_can = isinstance(address, str) and address.startswith("can:")
+    if not on_can:
+        _check_reachable(address, identity_timeout_s)
     cmd = _enum("MEC_CMD")
     mode = _enum("MEC_MODE")
     try:
-        client = MavClient(address)
+        client = _can_client(address) if on_can else MavClient(address)
     except OSError as exc:
         raise RunError(f"no robot answers at {address}: {exc.strerror or exc}") from None
     writer = RunWriter(out_dir)
     writer.meta.update({"address": address, "trajectory": seg.name, "trajectory_duration_s": duration_s,
                         "time_scale": tf.time_scale, "profile": tf.profile, "traj_id": traj_id})
     writer.copy_file(traj_path, "trajectory.json")
-    link = LoggedLink(client, writer)
+    if on_can:
+        client.log_to(writer.out_dir / "run.asc")
+    link = CanLoggedLink(client, writer) if on_can else LoggedLink(client, writer)
     interrupted = False
     started = False
     try:
@@ -214,10 +299,10 @@ def execute_run(address: str, traj_path: str | Path, out_dir: str | Path, *, tra
         print_fn(f"robot at {address}: firmware {version}, protocol matches")
 
         # ---- parameters ----
-        params = _read_params(link)
+        params = _can_params(link) if on_can else _read_params(link)
         writer.write_json("params.json", params)
         for name in ("TLM_POSE_HZ", "TLM_WHEEL_HZ", "TLM_TRAJ_HZ"):
-            _set_param(link, name, telemetry_hz)
+            (_can_set_param if on_can else _set_param)(link, name, telemetry_hz)
 
         # ---- start pose ----
         check_start_pose(link, seg.record_dicts()[0], params, timeout_s=max(2.0, 3.0 / telemetry_hz))
