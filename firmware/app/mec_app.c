@@ -415,10 +415,10 @@ static mec_status_t start_pose_check(const mec_app_t *app, const mec_traj_point_
     const int64_t dpsi_urad =
         bangle_to_urad((mec_bangle_t)(urad_to_bangle(start->psi_urad) - mec_pose_heading(pose)));
     if (abs64(dx_um) > tol_um || abs64(dy_um) > tol_um || dx_um * dx_um + dy_um * dy_um > tol_um * tol_um) {
-        return MEC_ERR_STATE;
+        return MEC_ERR_TRAJ_START;
     }
     if (abs64(dpsi_urad) > (int64_t)app->param[MEC_APP_P_START_TOL_MRAD] * 1000) {
-        return MEC_ERR_STATE;
+        return MEC_ERR_TRAJ_START;
     }
     return MEC_OK;
 }

@@ -179,6 +179,7 @@ int mec_link_mav_handle(mec_link_mav_t *l, uint32_t now_ms, const mavlink_messag
         id.version_major = l->identity.version_major;
         id.version_minor = l->identity.version_minor;
         id.version_patch = l->identity.version_patch;
+        id.board_id = l->identity.board_id;
         (void)mavlink_msg_mec_identity_encode_chan(l->system_id, l->component_id, l->chan, reply, &id);
         return 1;
     }
@@ -581,6 +582,7 @@ int mec_link_can_handle(mec_link_can_t *l, uint32_t now_ms, const mec_can_frame_
         id.version_major = l->identity.version_major;
         id.version_minor = l->identity.version_minor;
         id.version_patch = l->identity.version_patch;
+        id.board_id = l->identity.board_id;
         n = mecanum_can_mec_identity_pack(reply->data, &id, sizeof reply->data);
         reply->id = (uint32_t)MECANUM_CAN_MEC_IDENTITY_FRAME_ID | l->node_id;
         reply->len = (uint8_t)((n > 0) ? n : 0);

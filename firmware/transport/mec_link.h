@@ -37,6 +37,7 @@ typedef struct mec_link_identity {
     uint8_t version_major;
     uint8_t version_minor;
     uint8_t version_patch;
+    uint8_t board_id;            /* MEC_BOARD (mecanum.xml): 0 SITL, else the image header's */
     uint64_t build_hash;
 } mec_link_identity_t;
 

@@ -220,6 +220,7 @@ int main(int argc, char **argv)
     mav.identity.version_major = (uint8_t)MEC_FW_VERSION_MAJOR;
     mav.identity.version_minor = (uint8_t)MEC_FW_VERSION_MINOR;
     mav.identity.version_patch = (uint8_t)MEC_FW_VERSION_PATCH;
+    mav.identity.board_id = (uint8_t)MEC_BOARD_SITL; /* a host program, like SITL */
     mav.identity.build_hash = (uint64_t)MEC_BUILD_HASH;
     mav.system_id = 1u;
     mav.component_id = 1u;

@@ -23,6 +23,12 @@
       <entry value="6" name="MEC_MODE_ESTOP"><description>Emergency stop: motors are off and the stop is latched until it is cleared.</description></entry>
       <entry value="7" name="MEC_MODE_FAULT"><description>A fault stopped the robot; MEC_STATUS.fault_flags says which, and the fault latches until it is cleared.</description></entry>
     </enum>
+    <enum name="MEC_BOARD">
+      <description>Board a firmware build runs on (MEC_IDENTITY.board_id; the same ids as the image header's board_id).</description>
+      <entry value="0" name="MEC_BOARD_SITL"><description>The firmware built as a host process (SITL) with its simulated plant.</description></entry>
+      <entry value="1" name="MEC_BOARD_STM32F405_ROBOT"><description>The robot's STM32F405 controller.</description></entry>
+      <entry value="2" name="MEC_BOARD_QEMU_NETDUINOPLUS2"><description>The STM32F405 image for QEMU's netduinoplus2 machine, with a host-side plant.</description></entry>
+    </enum>
     <enum name="MEC_CMD">
       <description>Commands carried by MEC_COMMAND.</description>
       <entry value="1" name="MEC_CMD_ARM"><description>Arm the motors; the robot enters MEC_MODE_IDLE.</description></entry>
@@ -86,6 +92,7 @@
       <entry value="402" name="MEC_ERROR_TRAJ_FULL"><description>The trajectory has more segments than the robot can store.</description></entry>
       <entry value="403" name="MEC_ERROR_TRAJ_EMPTY"><description>The trajectory has no segment.</description></entry>
       <entry value="404" name="MEC_ERROR_TRAJ_SEQUENCE"><description>A segment is out of order or the trajectory is not complete.</description></entry>
+      <entry value="405" name="MEC_ERROR_TRAJ_START"><description>The trajectory starts farther from the robot's pose than START_TOL_MM or START_TOL_MRAD allow; drive the robot to its start or make the trajectory start where the robot is.</description></entry>
       <entry value="500" name="MEC_ERROR_ODOM_DELTA"><description>An encoder count changed more than possible in one step.</description></entry>
       <entry value="501" name="MEC_ERROR_ODOM_STEP"><description>One odometry update would move the robot further than the per-step limit.</description></entry>
       <entry value="502" name="MEC_ERROR_ODOM_MODE"><description>The odometry mode or counter width is unknown.</description></entry>
@@ -237,6 +244,7 @@
       <field type="uint8_t" name="version_major">Firmware major version.</field>
       <field type="uint8_t" name="version_minor">Firmware minor version.</field>
       <field type="uint8_t" name="version_patch">Firmware patch version.</field>
+      <field type="uint8_t" name="board_id" enum="MEC_BOARD">Board the firmware was built for; a host flashing an image compares it with the image header.</field>
     </message>
     <message id="44031" name="MEC_BUILD_ID">
       <description>Build hash of the firmware (first 64 bits of the source commit).</description>

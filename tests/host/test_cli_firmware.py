@@ -116,7 +116,20 @@ def test_confirm_the_running_image(qemu_robot, capsys):
     out = capsys.readouterr().out
     assert out.startswith(f"confirmed: the robot at {address} runs ")
     assert f"firmware {hdr['version']}, protocol {hdr['protocol_hash32']:08x}, build {hdr['build_hash']:016x}" in out
-    assert "checked in the image only" in out
+    assert "checked in the image only" not in out  # the image reports its board in MEC_IDENTITY
+
+
+@needs_qemu
+def test_confirm_refuses_the_robot_variant_of_the_same_build(qemu_robot, capsys):
+    """The robot's image of the same build has the same version, protocol and build hash: only
+    the board id MEC_IDENTITY carries tells it from the QEMU image that runs."""
+    address, hdr = qemu_robot
+    robot = mi.read_header(_image("robot", "elf"))
+    assert (robot["version"], robot["protocol_hash32"], robot["build_hash"]) == \
+        (hdr["version"], hdr["protocol_hash32"], hdr["build_hash"])
+    assert run(["firmware", "confirm", str(_image("robot", "elf")), "--connect", address]) == 1
+    err = capsys.readouterr().err
+    assert f"board id {hdr['board_id']}, the image {robot['board_id']} ({robot['board']})" in err
 
 
 @needs_qemu

@@ -158,3 +158,16 @@ def test_hash_covers_the_wire_and_ignores_descriptions(tmp_path):
     xml.write_text(text)
     dbc.write_text(dbc.read_text().replace("[1|4]", "[1|5]", 1))
     assert definitions.protocol_hash(xml, dbc) != base
+
+
+def test_board_ids_are_the_protocols():
+    """The image header's board ids (host mecanum.image, firmware board.h, checked at compile time
+    in main_app.c) are the MEC_BOARD values MEC_IDENTITY reports; SITL is the one without an
+    image."""
+    import mecanum.image as mi
+
+    boards = {v: n for n, (v, _) in definitions.dialect_enums()["MEC_BOARD"].items()}
+    assert boards[0] == "MEC_BOARD_SITL"
+    assert set(mi.BOARD_IDS) == set(boards) - {0}
+    for v, name in mi.BOARD_IDS.items():  # "stm32f405-robot" is MEC_BOARD_STM32F405_ROBOT
+        assert name == boards[v].removeprefix("MEC_BOARD_").lower().replace("_", "-"), (v, name)

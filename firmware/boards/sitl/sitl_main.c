@@ -639,6 +639,7 @@ int main(int argc, char **argv)
     id.version_major = (uint8_t)MEC_FW_VERSION_MAJOR;
     id.version_minor = (uint8_t)MEC_FW_VERSION_MINOR;
     id.version_patch = (uint8_t)MEC_FW_VERSION_PATCH;
+    id.board_id = (uint8_t)MEC_BOARD_SITL;
     id.build_hash = (uint64_t)MEC_BUILD_HASH;
     (void)mec_app_mav_init(&g_mav, &g_app, &id, (uint8_t)sysid, 1u, (uint8_t)MAVLINK_COMM_1, send_msg, NULL);
     memset(&rx_status, 0, sizeof rx_status);

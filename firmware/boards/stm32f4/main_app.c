@@ -28,6 +28,11 @@
 #include "mec_storage.h"
 #include "mecanum_can.h"
 
+/* The board ids of board.h are the protocol's MEC_BOARD values (mecanum.xml): MEC_IDENTITY
+ * reports the one the image header carries. A mismatch does not compile. */
+typedef char board_id_robot_matches_protocol[(MEC_BOARD_ID_ROBOT == (int)MEC_BOARD_STM32F405_ROBOT) ? 1 : -1];
+typedef char board_id_qemu_matches_protocol[(MEC_BOARD_ID_QEMU == (int)MEC_BOARD_QEMU_NETDUINOPLUS2) ? 1 : -1];
+
 enum {
     UPLOAD_RECORDS = 33,                       /* a 32-segment trajectory (the 16 KiB RAM budget) */
     UPLOAD_WORDS = (UPLOAD_RECORDS + 31) / 32
@@ -201,6 +206,7 @@ __attribute__((noinline)) static int32_t boot(void)
     id.version_major = (uint8_t)MEC_FW_VERSION_MAJOR;
     id.version_minor = (uint8_t)MEC_FW_VERSION_MINOR;
     id.version_patch = (uint8_t)MEC_FW_VERSION_PATCH;
+    id.board_id = (uint8_t)mec_board.board_id;
     id.build_hash = (uint64_t)MEC_BUILD_HASH;
     st = mec_app_mav_init(&app_mav, &app, &id, 1u, 1u, (uint8_t)MAVLINK_COMM_1, send_mav, NULL);
     can.upload = &upload;

@@ -592,18 +592,16 @@ def request_identity(address: str, timeout_s: float = 10.0) -> dict:
     if "MEC_BUILD_ID" not in got:
         raise ConfirmError(f"the robot at {address} sent MEC_IDENTITY but no MEC_BUILD_ID within {timeout_s:g} s")
     i, b = got["MEC_IDENTITY"], got["MEC_BUILD_ID"]
-    # board_id: not in the protocol yet (docs/board-stm32f4.md, Flashing); compared once it is.
+    # board_id (MEC_BOARD) is in MEC_IDENTITY; a firmware older than that field reports none.
     return {"version": f"{i['version_major']}.{i['version_minor']}.{i['version_patch']}",
             "protocol_hash32": int(i["protocol_hash"]), "build_hash": int(b["build_hash"]),
-            "board_id": int(b["board_id"]) if "board_id" in b else None}
+            "board_id": int(i["board_id"]) if "board_id" in i else None}
 
 
 def confirm(image: str | os.PathLike, address: str, timeout_s: float = 10.0) -> dict:
     """Checks that the robot at address runs image: its firmware version, protocol hash and
-    build hash must be the image header's, and its board id too once the robot reports one
-    (today's protocol has no field for it: MEC_IDENTITY and MEC_BUILD_ID carry version,
-    protocol and build only, so the robot and QEMU images of one build are told apart in the
-    file only). Returns the robot's identity with "board_reported" (bool), "board_id" and
+    build hash must be the image header's, and so must the board id MEC_IDENTITY reports (so
+    the robot and QEMU images of one build are told apart on the wire too). Returns the robot's identity with "board_reported" (bool), "board_id" and
     "board" of the header. ImageError for a bad image; ConfirmError (mismatch True) naming each
     field that differs, or (mismatch False) when nothing answers."""
     hdr = read_header(image)

@@ -74,7 +74,7 @@ def test_firmware_start_refuses_a_trajectory_away_from_the_pose():
             recs = trajectory_records(line((0.2, 0.1, 0.0), (0.6, 0.1, 0.0), 2.0), 0.5)
             upload(c, 4, recs)
             ack = c.command(mod.MEC_CMD_START, 4)
-            assert ack["error"] == mod.MEC_ERROR_STATE and ack["mode"] == mod.MEC_MODE_IDLE
+            assert ack["error"] == mod.MEC_ERROR_TRAJ_START and ack["mode"] == mod.MEC_MODE_IDLE
             r = c.recv("MEC_POSE", 2.0)
             assert r is not None and abs(r[1]["x_mm"]) <= 1 and abs(r[1]["y_mm"]) <= 1
         finally:

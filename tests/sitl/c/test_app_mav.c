@@ -315,14 +315,14 @@ static void test_start_refuses_a_trajectory_away_from_the_pose(void **state)
     assert_int_equal(mec_app_param_table[MEC_APP_P_START_TOL_MRAD].default_value, 100);
     command(1u, (uint8_t)MEC_CMD_ARM);
     upload_from(2u, 40000, 40000, 0);          /* 56.6 mm away: each axis within, not the distance */
-    assert_int_equal(start_error(2u), MEC_ERROR_STATE);
+    assert_int_equal(start_error(2u), MEC_ERROR_TRAJ_START);
     assert_int_equal(app.mode, MEC_APP_IDLE);
     upload_from(3u, 0, -60000, 0);             /* 60 mm on one axis */
-    assert_int_equal(start_error(3u), MEC_ERROR_STATE);
+    assert_int_equal(start_error(3u), MEC_ERROR_TRAJ_START);
     upload_from(4u, 0, 0, 150000);             /* 0.15 rad */
-    assert_int_equal(start_error(4u), MEC_ERROR_STATE);
+    assert_int_equal(start_error(4u), MEC_ERROR_TRAJ_START);
     upload_from(5u, 0, 0, -150000);
-    assert_int_equal(start_error(5u), MEC_ERROR_STATE);
+    assert_int_equal(start_error(5u), MEC_ERROR_TRAJ_START);
     assert_int_equal(app.mode, MEC_APP_IDLE);
     upload_from(6u, 30000, -35000, 6283185 - 90000); /* 46 mm, -0.09 rad after a whole turn */
     assert_int_equal(start_error(6u), 0);

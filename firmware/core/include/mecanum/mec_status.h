@@ -82,6 +82,7 @@ enum mec_error {
     MEC_ERR_TRAJ_FULL = -402,         /* no room for another segment */
     MEC_ERR_TRAJ_EMPTY = -403,        /* no segment loaded */
     MEC_ERR_TRAJ_SEQUENCE = -404,     /* segment out of order or trajectory not complete */
+    MEC_ERR_TRAJ_START = -405,        /* trajectory starts away from the robot's pose */
 
     /* ---- odometry -500 .. -599 ---- */
     MEC_ERR_ODOM_DELTA = -500,        /* a count delta exceeds MEC_ODOM_MAX_DELTA_COUNTS */

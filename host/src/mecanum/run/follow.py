@@ -332,11 +332,7 @@ def execute_run(address: str, traj_path: str | Path, out_dir: str | Path, *, tra
         # ---- start and follow ----
         ack = link.command(cmd["MEC_CMD_START"], traj_id)
         if ack["error"] != 0:
-            hint = ""
-            if ack["error"] == _enum("MEC_ERROR")["MEC_ERROR_STATE"] and ack["mode"] == mode["MEC_MODE_IDLE"]:
-                hint = (" (in IDLE this means the robot's pose is farther from the trajectory's start "
-                        "than START_TOL_MM / START_TOL_MRAD)")
-            raise RunError(f"the robot refused to start trajectory {traj_id}: {_sentence(ack['error'])}{hint}")
+            raise RunError(f"the robot refused to start trajectory {traj_id}: {_sentence(ack['error'])}")
         started = True
         t_status = 0.0
         last_msg = time.monotonic()
