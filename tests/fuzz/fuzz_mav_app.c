@@ -173,7 +173,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     const mec_upload_config_t cfg = {2000u, 4u, check_hook, NULL};
     const mec_pose_t pose = {0, 0, 0u};
-    const mec_link_identity_t ident = {1u, 0u, 0u, 0x0123456789ABCDEFull};
+    const mec_link_identity_t ident = {.version_major = 1u, .board_id = 0u, .build_hash = 0x0123456789ABCDEFull};
     mec_robot_params_t params;
     fz_in_t in = {data, size};
     uint8_t seq = 0u;

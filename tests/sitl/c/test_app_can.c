@@ -31,7 +31,7 @@ static mec_can_frame_t sent[MAX_OUT];
 static uint32_t n_sent;
 static mavlink_message_t mav_sent[MAX_OUT];
 static uint32_t n_mav;
-static const mec_link_identity_t ident = {1u, 2u, 3u, 0x1122334455667788ull};
+static const mec_link_identity_t ident = {.version_major = 1u, .version_minor = 2u, .version_patch = 3u, .board_id = 0u, .build_hash = 0x1122334455667788ull};
 
 static void capture(void *ctx, const mec_can_frame_t *f)
 {

@@ -62,7 +62,7 @@ static int setup(void **state)
     const mec_upload_config_t cfg = {2000u, 4u, NULL, NULL};
     const mec_pose_t pose = {0, 0, 0u};
     const uint32_t counts[MEC_WHEELS] = {0u, 0u, 0u, 0u};
-    const mec_link_identity_t id = {1u, 2u, 3u, 0x1122334455667788ull};
+    const mec_link_identity_t id = {.version_major = 1u, .version_minor = 2u, .version_patch = 3u, .board_id = 0u, .build_hash = 0x1122334455667788ull};
     mec_robot_params_t params;
     (void)state;
     mec_param_defaults(&params);
@@ -82,7 +82,7 @@ static void command(uint8_t sys, uint8_t cmd)
 
 static void test_init_refuses_null(void **state)
 {
-    const mec_link_identity_t id = {0u, 0u, 0u, 0u};
+    const mec_link_identity_t id = {.version_major = 0u, .build_hash = 0u};
     (void)state;
     assert_int_equal(mec_app_mav_init(NULL, &app, &id, 1u, 1u, 0u, capture, NULL), MEC_ERR_NULL);
     assert_int_equal(mec_app_mav_init(&mav, &app, &id, 1u, 1u, 0u, NULL, NULL), MEC_ERR_NULL);
