@@ -536,17 +536,6 @@ class ConfirmError(ValueError):
         self.mismatch = mismatch
 
 
-def _tcp_reachable(address: str) -> bool:
-    import socket
-
-    host, _, port = address[4:].rpartition(":")
-    try:
-        with socket.create_connection((host, int(port)), timeout=1.0):
-            return True
-    except (OSError, ValueError):
-        return False
-
-
 def request_identity(address: str, timeout_s: float = 10.0) -> dict:
     """Asks the robot at address (a pymavlink address) for MEC_IDENTITY and MEC_BUILD_ID with
     MEC_COMMAND(IDENTIFY), every 0.5 s, until both came or timeout_s passed (a controller that
@@ -559,7 +548,7 @@ def request_identity(address: str, timeout_s: float = 10.0) -> dict:
         raise ConfirmError(f"address must be a pymavlink connection string, got {address!r}")
     if not (isinstance(timeout_s, (int, float)) and 0 < timeout_s <= 120):
         raise ConfirmError(f"timeout_s must be in (0, 120] s, got {timeout_s!r}")
-    from .sitl.client import MavClient
+    from .sitl.client import MavClient, unreachable
 
     deadline = time.monotonic() + timeout_s
     client = None
@@ -568,7 +557,7 @@ def request_identity(address: str, timeout_s: float = 10.0) -> dict:
     try:
         while time.monotonic() < deadline and not {"MEC_IDENTITY", "MEC_BUILD_ID"} <= set(got):
             if client is None:
-                if address.startswith("tcp:") and not _tcp_reachable(address):
+                if unreachable(address, 1.0) is not None:
                     why = "nothing accepts connections there (is the robot, SITL or QEMU running?)"
                     time.sleep(0.2)
                     continue

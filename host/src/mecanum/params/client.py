@@ -18,7 +18,6 @@ is sent. Every failure is a ParamsError (a ValueError) with one sentence.
 
 from __future__ import annotations
 
-import socket
 import struct
 import time
 from typing import Any
@@ -60,20 +59,11 @@ def _check_value(name: str, value: Any) -> int:
 
 
 def _reachable(address: str, timeout_s: float) -> None:
-    """One sentence when nothing accepts a TCP connection there (pymavlink would retry)."""
-    if not address.startswith("tcp:"):
-        return
-    try:
-        host, port = address[4:].rsplit(":", 1)
-        port_i = int(port)
-    except ValueError:
-        raise ParamsError(f"--connect {address!r} is not tcp:HOST:PORT") from None
-    try:
-        with socket.create_connection((host, port_i), timeout=timeout_s):
-            pass
-    except OSError:
-        raise ParamsError(f"no robot answers at {address}: nothing accepts connections there "
-                          "(is the robot or SITL running, and is the address right?)") from None
+    from ..sitl.client import unreachable
+
+    why = unreachable(address, timeout_s)
+    if why is not None:
+        raise ParamsError(why)
 
 
 def _name(v: Any) -> str:

@@ -49,33 +49,21 @@ def _csv_rows(run_dir: Path) -> int:
 
 def _read_back(tlog: Path) -> tuple[int, int]:
     """(robot frames, sequence gaps) of a telemetry log, read with pymavlink."""
-    from pymavlink import mavutil
+    from .rebuild import iter_tlog
 
-    from ..link.mavlink import dialect
-
-    c = mavutil.mavlink_connection(str(tlog))
-    c.mav = dialect().MAVLink(c)
-    c.mav.robust_parsing = True
-    c.first_byte = False
     n = gaps = 0
     last = None
-    try:
-        while True:
-            m = c.recv_match()
-            if m is None:
-                break
-            if m.get_type() == "BAD_DATA":
-                gaps += 1
-                continue
-            if m.get_srcSystem() == 255:
-                continue
-            s = m.get_seq()
-            if last is not None and s != (last + 1) % 256:
-                gaps += 1
-            last = s
-            n += 1
-    finally:
-        c.close()
+    for m in iter_tlog(tlog):
+        if m.get_type() == "BAD_DATA":
+            gaps += 1
+            continue
+        if m.get_srcSystem() == 255:
+            continue
+        s = m.get_seq()
+        if last is not None and s != (last + 1) % 256:
+            gaps += 1
+        last = s
+        n += 1
     return n, gaps
 
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import collections
 import select
-import socket
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -224,21 +223,11 @@ def status_line(stats: Any, duration_s: float) -> str:
 
 
 def _check_reachable(address: str, timeout_s: float) -> None:
-    """Fails fast with one sentence when nothing accepts a TCP connection at the address
-    (pymavlink would retry and then raise its own socket error)."""
-    if not address.startswith("tcp:"):
-        return
-    try:
-        host, port = address[4:].rsplit(":", 1)
-        port_i = int(port)
-    except ValueError:
-        raise RunError(f"--connect {address!r} is not tcp:HOST:PORT") from None
-    try:
-        with socket.create_connection((host, port_i), timeout=timeout_s):
-            pass
-    except OSError:
-        raise RunError(f"no robot answers at {address}: nothing accepts connections there "
-                       "(is the robot or SITL running, and is the address right?)") from None
+    from ..sitl.client import unreachable
+
+    why = unreachable(address, timeout_s)
+    if why is not None:
+        raise RunError(why)
 
 
 def execute_run(address: str, traj_path: str | Path, out_dir: str | Path, *, traj_id: int = 1,

@@ -18,7 +18,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -41,9 +41,9 @@ def _run_dir(run_dir: str | Path) -> Path:
     return d
 
 
-def read_log(tlog: str | Path) -> list[tuple[float, str, dict, int]]:
-    """(host time [s since the epoch], message name, fields, source system) of every frame of a
-    telemetry log, in order, decoded with the mecanum dialect. ReportError on undecodable bytes."""
+def iter_tlog(tlog: str | Path) -> Iterator[Any]:
+    """Every message of a telemetry log, in order, as pymavlink decodes it with the mecanum
+    dialect (undecodable bytes come as BAD_DATA messages); the file is closed at the end."""
     from pymavlink import mavutil
 
     from ..link.mavlink import dialect
@@ -52,21 +52,28 @@ def read_log(tlog: str | Path) -> list[tuple[float, str, dict, int]]:
     c.mav = dialect().MAVLink(c)
     c.mav.robust_parsing = True
     c.first_byte = False  # keep the dialect's parser (see mecanum.sitl.client)
-    out = []
-    bad = 0
     try:
         while True:
             m = c.recv_match()
             if m is None:
-                break
-            if m.get_type() == "BAD_DATA":
-                bad += 1
-                continue
-            d = m.to_dict()
-            d.pop("mavpackettype", None)
-            out.append((float(m._timestamp), m.get_type(), d, int(m.get_srcSystem())))
+                return
+            yield m
     finally:
         c.close()
+
+
+def read_log(tlog: str | Path) -> list[tuple[float, str, dict, int]]:
+    """(host time [s since the epoch], message name, fields, source system) of every frame of a
+    telemetry log, in order, decoded with the mecanum dialect. ReportError on undecodable bytes."""
+    out = []
+    bad = 0
+    for m in iter_tlog(tlog):
+        if m.get_type() == "BAD_DATA":
+            bad += 1
+            continue
+        d = m.to_dict()
+        d.pop("mavpackettype", None)
+        out.append((float(m._timestamp), m.get_type(), d, int(m.get_srcSystem())))
     if bad and not out:
         raise ReportError(f"{tlog} holds no MAVLink frames the mecanum dialect decodes")
     return out

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 import time
 from typing import Any
 
@@ -9,7 +10,26 @@ from pymavlink import mavutil
 
 from mecanum.link.mavlink import MavlinkCodec, dialect
 
-__all__ = ["MavClient"]
+__all__ = ["MavClient", "unreachable"]
+
+
+def unreachable(address: str, timeout_s: float) -> str | None:
+    """Why a tcp: address cannot be reached, as one sentence, or None when something accepts a
+    connection there (or the address is not tcp:, which only opening it can tell). Callers fail
+    fast with it: pymavlink would retry and then raise its own socket error."""
+    if not address.startswith("tcp:"):
+        return None
+    try:
+        host, port = address[4:].rsplit(":", 1)
+        port_i = int(port)
+    except ValueError:
+        return f"--connect {address!r} is not tcp:HOST:PORT"
+    try:
+        with socket.create_connection((host, port_i), timeout=timeout_s):
+            return None
+    except OSError:
+        return (f"no robot answers at {address}: nothing accepts connections there "
+                "(is the robot or SITL running, and is the address right?)")
 
 
 class MavClient:
