@@ -214,6 +214,108 @@ static const mavlink_message_t *param_set_as_int32(const mec_app_mav_t *m, const
     return copy;
 }
 
+// ---- signing -----------------------------------------------------------------------------------
+
+static int key_is_zero(const uint8_t *key)
+{
+    uint8_t any = 0u;
+    uint32_t i;
+    for (i = 0u; i < 32u; ++i) {
+        any |= key[i];
+    }
+    return any == 0u;
+}
+
+/* Sets (key not NULL nor zero) or clears the key. A new key starts with no streams: the newest
+ * timestamps seen belonged to the old key's senders. Only the sending channel gets the signing
+ * state; received messages are checked in mec_app_mav_accept, not by the parser's callback, so
+ * the image has no function pointer call on its receive path. */
+static void set_key(mec_app_mav_t *m, const uint8_t *key, uint64_t timestamp_10us)
+{
+    mavlink_status_t *tx = mavlink_get_channel_status(m->link.chan);
+    if (key == NULL || key_is_zero(key)) {
+        memset(m->sign.secret_key, 0, sizeof m->sign.secret_key);
+        tx->signing = NULL;
+        m->keyed = 0u;
+        return;
+    }
+    memcpy(m->sign.secret_key, key, sizeof m->sign.secret_key);
+    memset(&m->sign_streams, 0, sizeof m->sign_streams);
+    if (timestamp_10us > m->sign.timestamp) {
+        m->sign.timestamp = timestamp_10us;
+    }
+    m->sign.link_id = 0u;
+    m->sign.flags = (uint8_t)MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
+    m->sign.accept_unsigned_callback = NULL;
+    tx->signing = &m->sign;
+    m->keyed = 1u;
+}
+
+mec_status_t mec_app_mav_signing_init(mec_app_mav_t *m, const uint8_t *key, uint64_t timestamp_10us)
+{
+    if (m == NULL) {
+        return MEC_ERR_NULL;
+    }
+    m->sign.timestamp = 0u;
+    set_key(m, key, timestamp_10us);
+    return MEC_OK;
+}
+
+int mec_app_mav_keyed(const mec_app_mav_t *m)
+{
+    return (m != NULL && m->keyed != 0u) ? 1 : 0;
+}
+
+/* What a keyed robot takes unsigned: the link's allow-list (heartbeat, parameter reads) and
+ * MEC_COMMAND(IDENTIFY), which only reads too, so that an unkeyed host can still learn which
+ * robot and protocol it talks to before it is told that the robot wants signatures. */
+static int open_unsigned(const mavlink_message_t *msg)
+{
+    return mec_link_mav_accept_unsigned(NULL, msg->msgid) ||
+           (msg->msgid == (uint32_t)MAVLINK_MSG_ID_MEC_COMMAND &&
+            mavlink_msg_mec_command_get_command(msg) == (uint8_t)MEC_CMD_IDENTIFY);
+}
+
+int mec_app_mav_accept(mec_app_mav_t *m, uint8_t framing, const mavlink_message_t *msg)
+{
+    int ok;
+    if (m == NULL || msg == NULL) {
+        return MEC_ERR_NULL;
+    }
+    m->verified = 0u;
+    if (framing != (uint8_t)MAVLINK_FRAMING_OK) {
+        return 0;
+    }
+    if (m->keyed == 0u) {
+        return 1;
+    }
+    /* As MAVLink's own check with the allow-list as accept_unsigned_callback: a valid signature
+     * advances the clock and the sender's stream; an allow-listed message passes whatever its
+     * signature, unverified. */
+    ok = (msg->incompat_flags & MAVLINK_IFLAG_SIGNED) != 0u && mavlink_signature_check(&m->sign, &m->sign_streams, msg);
+    if (ok) {
+        m->verified = 1u;
+        return 1;
+    }
+    if (open_unsigned(msg)) {
+        return 1;
+    }
+    send_refused(m, (int32_t)msg->msgid, MEC_ERR_PROTO_SIGNATURE);
+    return 0;
+}
+
+/* SETUP_SIGNING (see mec_app_mav.h for who may send it): while keyed, mec_app_mav_receive lets
+ * it through only verified, since it is not on the allow-list. */
+static void setup_signing(mec_app_mav_t *m, const mavlink_message_t *in)
+{
+    mavlink_setup_signing_t s;
+    mavlink_msg_setup_signing_decode(in, &s);
+    if (!targets_us(m, s.target_system, s.target_component)) {
+        return;
+    }
+    set_key(m, s.secret_key, s.initial_timestamp);
+}
+
 // ---- receive ---------------------------------------------------------------------------------
 
 static void link_handle(mec_app_mav_t *m, const mavlink_message_t *in);
@@ -302,10 +404,21 @@ void mec_app_mav_receive(mec_app_mav_t *m, const mavlink_message_t *in)
 {
     mavlink_message_t out;
     mavlink_message_t as_int32;
+    int verified;
     if (m == NULL || in == NULL) {
         return;
     }
     m->rx_messages++;
+    verified = m->verified != 0u;
+    m->verified = 0u;
+    if (m->keyed != 0u && !verified && !open_unsigned(in)) {
+        send_refused(m, (int32_t)in->msgid, MEC_ERR_PROTO_SIGNATURE);
+        return;
+    }
+    if (in->msgid == MAVLINK_MSG_ID_SETUP_SIGNING) {
+        setup_signing(m, in);
+        return;
+    }
     in = param_set_as_int32(m, in, &as_int32);
     switch (in->msgid) {
     case MAVLINK_MSG_ID_MEC_COMMAND: {
@@ -472,7 +585,12 @@ mec_status_t mec_app_mav_init(mec_app_mav_t *m, mec_app_t *app, const mec_link_i
     if (m == NULL || app == NULL || identity == NULL || send == NULL) {
         return MEC_ERR_NULL;
     }
+    if (chan >= (uint8_t)MAVLINK_COMM_NUM_BUFFERS) {
+        return MEC_ERR_ARG;
+    }
     memset(m, 0, sizeof *m);
+    /* no key: the channel may still point at the signing state of an earlier instance */
+    mavlink_get_channel_status(chan)->signing = NULL;
     m->app = app;
     m->params = app->ctl.params;
     m->geom = app->ctl.geom;

@@ -23,6 +23,22 @@
  *    MEC_SLIP, MEC_TRAJ_PROGRESS and MEC_TRACKING_ERROR at the rates of the TLM_*_HZ parameters;
  *    MEC_EVENT for every queued fault or limit event; upload session timeouts.
  * Messages go out through a send callback, in order, encoded on channel chan.
+ *
+ * Signing (MAVLink 2, docs/protocol.md "Message signing"): each message the parser completes is
+ * passed through mec_app_mav_accept before mec_app_mav_receive. With a key, a message that is
+ * unsigned (and not on mec_link_mav_accept_unsigned's allow-list: HEARTBEAT and the parameter
+ * reads), wrongly signed or replayed (a timestamp not newer than the last of its stream) is
+ * refused there with MEC_EVENT(REFUSED, MEC_ERROR_PROTO_SIGNATURE, value = msgid) and changes
+ * nothing, and everything the robot sends is signed (link id 0). Without a key, signed and
+ * unsigned messages are accepted alike and nothing is signed. mec_app_mav_receive, given a
+ * message that did not come verified out of mec_app_mav_accept, refuses it in the same way while
+ * a key is set (unless allow-listed).
+ * SETUP_SIGNING (common.xml, id 256) addressed to the robot provisions the key: an all-zero key
+ * clears it, any other key replaces it and the streams start anew; the signing clock becomes
+ * max(clock, initial_timestamp). It is accepted only while no key is set, or when it is itself
+ * signed with the current key, so a key cannot be replaced by someone who lacks it. The standard
+ * has no answer to it (the robot's next messages are signed, or no longer). The key is kept in
+ * RAM: a reset forgets a key provisioned this way.
  * Not reentrant; same context as mec_app_tick. No allocation, no floating point.
  */
 #ifndef MEC_APP_MAV_H
@@ -45,12 +61,19 @@ typedef struct mec_app_mav {
     void *send_ctx;
     uint32_t rx_messages;          /* monotonic counters */
     uint32_t refused;
+    /* Signing: one state for both directions, so the robot, which has no real-time clock,
+     * signs with the newest timestamp it has verified (or its own, when newer). */
+    mavlink_signing_t sign;         /* key, clock (10 us since 2015-01-01), flags */
+    mavlink_signing_streams_t sign_streams; /* newest timestamp per (link, system, component) */
+    uint8_t keyed;                  /* a key is set */
+    uint8_t verified;               /* the message accept just passed had a valid signature */
 } mec_app_mav_t;
 
 /*
  * Sets up *m for app (already initialised, with its upload session), with the identity, the
- * robot's system and component ids and the MAVLink channel used for encoding. send must not be
- * NULL. Returns MEC_OK or MEC_ERR_NULL.
+ * robot's system and component ids and the MAVLink channel used for encoding (below
+ * MAVLINK_COMM_NUM_BUFFERS), with no signing key. send must not be NULL. Returns MEC_OK,
+ * MEC_ERR_NULL, or MEC_ERR_ARG (chan).
  */
 mec_status_t mec_app_mav_init(mec_app_mav_t *m, mec_app_t *app, const mec_link_identity_t *identity,
                               uint8_t system_id, uint8_t component_id, uint8_t chan, mec_app_send_fn send,
@@ -59,6 +82,26 @@ mec_status_t mec_app_mav_init(mec_app_mav_t *m, mec_app_t *app, const mec_link_i
 /* Handles one received message; replies go out through send. Cannot fail (refusals are
  * answered on the link). */
 void mec_app_mav_receive(mec_app_mav_t *m, const mavlink_message_t *in);
+
+/*
+ * Sets the key: NULL or 32 zero bytes for none, else key[0 .. 32), and the signing clock's start
+ * timestamp_10us (10 us units since 2015-01-01 00:00 UTC; 0 for a robot without a clock: its
+ * first signatures then look old to a keyed host until it has verified a signed message).
+ * Without this call the robot starts with no key. Returns MEC_OK or MEC_ERR_NULL.
+ */
+mec_status_t mec_app_mav_signing_init(mec_app_mav_t *m, const uint8_t *key, uint64_t timestamp_10us);
+
+/*
+ * The signing check of a message the parser (mavlink_parse_char or mavlink_frame_char, on a
+ * channel without signing state of its own) returned with result framing. Returns 1 when msg is to be handled: pass it to
+ * mec_app_mav_receive (or handle it) before the next call, which forgets its verification;
+ * 0 when framing is not MAVLINK_FRAMING_OK or the message was refused (answered here with
+ * MEC_EVENT); MEC_ERR_NULL.
+ */
+int mec_app_mav_accept(mec_app_mav_t *m, uint8_t framing, const mavlink_message_t *msg);
+
+/* 1 while a key is set, else 0 (also for NULL). */
+int mec_app_mav_keyed(const mec_app_mav_t *m);
 
 /* After each mec_app_tick: telemetry that is due, queued events, upload timeouts. */
 void mec_app_mav_after_tick(mec_app_mav_t *m);

@@ -556,6 +556,118 @@ static void test_snapshot_matches_tick(void **state)
     }
 }
 
+/*
+ * The tick's shortcuts give the bits of the general arithmetic on both sides of their bounds:
+ * the world-to-body rotation without saturation (taken when the four world inputs are below
+ * 2^30: 64 m/s, 1024 m/s^2) against the saturating 64-bit rotation, through the reference
+ * rates and the feedforward voltages; the measured rates of 16-bit encoders as one 32-bit
+ * product (taken when rate_per_count < 2^15) against the saturated, clamped 64-bit product,
+ * at the extreme deltas +-2^15 and at cpr on both sides of rate_per_count = 2^15.
+ */
+static void test_tick_shortcuts(void **state)
+{
+    /* cpr and period: the kit's own, rate_per_count 2^15 - 1, 2^15, 2^15 + 1, far above */
+    static const int32_t cprs[][3] = {{0, 0, 0}, {50267, 250, 32767}, {25133, 500, 32768}, {12566, 1000, 32769}, {1000, 1000, 0}};
+    static const int32_t deltas[][4] = {{-32768, 32767, 0, 1}, {32767, -32768, -1, 12345}, {100, -100, 7, -7}};
+    mec_robot_params_t p;
+    int fast_ticks = 0, slow_ticks = 0;
+    size_t ci, di;
+    (void)state;
+    /* The segment check keeps real references far below 2^30 (about 5 m/s and 80 m/s^2 per
+     * axis), so the inputs at and beyond the bound are written into the caller-owned cache of
+     * a loaded trajectory: constant x, y velocity and acceleration polynomials (the constant
+     * term in the output's own format) and a constant heading. */
+    static const int32_t vals[] = {0, (1 << 30) - 1, -((1 << 30) - 1), 1 << 30, -(1 << 30), INT32_MAX, INT32_MIN, 123456789};
+    static const uint32_t headings[] = {0u, 1u << 29, 3u << 29, 0u - (1u << 29), 0x12345678u};
+    mec_traj_coef_t cache[3];
+    mec_traj_point_t start;
+    mec_traj_segment_t segs[3];
+    mec_ctl_t ctl;
+    plant_t pl;
+    size_t k, vi, hi;
+    robot_kit(&p);
+    make_ctl(&ctl, &p, &pl);
+    assert_true(ctl.geom.ffv_fused);
+    assert_int_equal(mec_control_start_cached(&ctl, &start, segs, (uint32_t)make_traj(&start, segs, 1.0, 1.0), cache, NULL),
+                     MEC_OK);
+    for (hi = 0; hi < sizeof headings / sizeof headings[0]; ++hi) {
+        for (k = 0; k < 5; ++k) { /* k = 4: all four at the largest value that takes the shortcut */
+            for (vi = 0; vi < sizeof vals / sizeof vals[0]; ++vi) {
+                mec_ctl_input_t in;
+                mec_ctl_output_t out;
+                mec_traj_ref_t want;
+                mec_body_vel_t nu;
+                mec_body_acc_t acc;
+                int32_t s30, c30, rate[4], ff[4], w[4];
+                int i, j;
+                mec_traj_coef_t *c = &cache[ctl.traj.index];
+                for (i = 0; i < 4; ++i) w[i] = (i & 1) ? -((1 << 30) - 1) : (1 << 30) - 1;
+                if (k < 4) w[k] = vals[vi];
+                c->psi0 = headings[hi];
+                for (j = 0; j < 6; ++j) c->pos[2][j] = 0;
+                for (i = 0; i < 2; ++i) {
+                    for (j = 0; j < 5; ++j) c->vel[i][j] = (j == 0) ? w[i] : 0;
+                    for (j = 0; j < 4; ++j) c->acc[i][j] = (j == 0) ? w[2 + i] : 0;
+                    c->vel_frac[i] = 24u;
+                    c->acc_frac[i] = 20u;
+                }
+                mec_traj_eval(&ctl.traj, &want);
+                assert_int_equal(want.vx_q24_m_s, w[0]);
+                assert_int_equal(want.ay_q20_m_s2, w[3]);
+                for (i = 0; i < 4; ++i) in.enc_counts[i] = ctl.odom.last_counts[i]; /* standing still */
+                assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+                {
+                    const int slow = (llabs((long long)w[0]) >= (1 << 30)) || (llabs((long long)w[1]) >= (1 << 30)) ||
+                                     (llabs((long long)w[2]) >= (1 << 30)) || (llabs((long long)w[3]) >= (1 << 30));
+                    slow_ticks += slow;
+                    fast_ticks += !slow;
+                }
+                mec_sincos(want.psi, &s30, &c30);
+                ref_rot_minus(c30, s30, want.vx_q24_m_s, want.vy_q24_m_s, &nu.vx_q24_m_s, &nu.vy_q24_m_s);
+                nu.omega_q24_rad_s = want.omega_q24_rad_s;
+                ref_rot_minus(c30, s30, want.ax_q20_m_s2, want.ay_q20_m_s2, &acc.ax_q20_m_s2, &acc.ay_q20_m_s2);
+                acc.alpha_q20_rad_s2 = want.alpha_q20_rad_s2;
+                mec_kin_inverse(&ctl.geom, &nu, rate);
+                assert_memory_equal(out.rate_ref_q16, rate, sizeof rate);
+                mec_alloc_ff_voltages(&ctl.geom, &nu, &acc, rate, ff);
+                assert_memory_equal(out.volt_ff_q16, ff, sizeof ff);
+            }
+        }
+    }
+    print_message("rotation shortcut: %d ticks below the bound, %d at or above\n", fast_ticks, slow_ticks);
+    assert_true(fast_ticks >= 40);
+    assert_true(slow_ticks >= 80);
+
+    for (ci = 0; ci < sizeof cprs / sizeof cprs[0]; ++ci) {
+        int clamped = 0;
+        robot_kit(&p);
+        p.encoder_bits = 16;
+        if (cprs[ci][0] != 0) {
+            p.encoder_cpr = cprs[ci][0];
+            p.control_period_us = cprs[ci][1];
+        }
+        make_ctl(&ctl, &p, &pl);
+        if (cprs[ci][2] != 0) assert_int_equal(ctl.geom.rate_per_count_q16, cprs[ci][2]);
+        for (di = 0; di < sizeof deltas / sizeof deltas[0]; ++di) {
+            mec_ctl_input_t in;
+            mec_ctl_output_t out;
+            int i;
+            for (i = 0; i < 4; ++i) {
+                in.enc_counts[i] = (ctl.odom.last_counts[i] + (uint32_t)deltas[di][i]) & 0xFFFFu;
+            }
+            (void)mec_control_tick(&ctl, &in, &out); /* odometry may refuse such a step */
+            for (i = 0; i < 4; ++i) {
+                const int64_t r = (int64_t)deltas[di][i] * ctl.geom.rate_per_count_q16;
+                const int64_t want = (r > (1 << 30) - 1) ? (1 << 30) - 1 : (r < -(1 << 30)) ? -(1 << 30) : r;
+                clamped |= (want != r);
+                assert_true(out.rate_meas_q16[i] == want);
+            }
+        }
+        /* the general path's clamp acts exactly from rate_per_count 2^15 + 1 on */
+        assert_int_equal(clamped, ctl.geom.rate_per_count_q16 > 32768);
+    }
+}
+
 /* mec_traj_eval_motion is the motion part of mec_traj_eval; mec_traj_eval_at evaluates a
  * segment already left exactly as mec_traj_eval did while it was active, and refuses others. */
 static void test_traj_eval_parts(void **state)
@@ -757,6 +869,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_tracking),
+        cmocka_unit_test(test_tick_shortcuts),
         cmocka_unit_test(test_feedback_corrects_model_error),
         cmocka_unit_test(test_saturation_and_windup),
         cmocka_unit_test(test_idle_and_faults),

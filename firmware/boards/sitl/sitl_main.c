@@ -39,6 +39,10 @@
  *                 (mec_app_can.h) beside MAVLink
  *   --can-if NAME the CAN bus on SocketCAN interface NAME (vcan0), where the platform has one
  *   --can-node N  the robot's CAN node id (default 1)
+ *   --signing-key HEX  MAVLink 2 signing with this key (64 hex digits): the robot refuses
+ *                 unsigned, wrongly signed and replayed messages that are not on the allow-list
+ *                 and signs what it sends (mec_app_mav.h); its signing clock starts at the wall
+ *                 clock. Without it the robot starts unkeyed (SETUP_SIGNING may provision a key)
  * On exit it prints one line: "sitl: ticks <n> sim_s <t> wall_s <w> rtf <sim/wall>".
  */
 #define _POSIX_C_SOURCE 200809L
@@ -458,13 +462,34 @@ static int handle_injection(const mavlink_message_t *msg, uint8_t sysid, int ena
     return 1;
 }
 
+/* 64 hex digits -> 32 bytes. Returns 0, or -1 for anything else. */
+static int parse_key(const char *hex, uint8_t key[32])
+{
+    size_t k;
+    if (strlen(hex) != 64u) {
+        return -1;
+    }
+    for (k = 0u; k < 64u; ++k) {
+        const char c = hex[k];
+        const int d = (c >= '0' && c <= '9') ? c - '0'
+                      : (c >= 'a' && c <= 'f') ? c - 'a' + 10
+                      : (c >= 'A' && c <= 'F') ? c - 'A' + 10 : -1;
+        if (d < 0) {
+            return -1;
+        }
+        key[k / 2u] = (uint8_t)((k % 2u == 0u) ? (d << 4) : (key[k / 2u] | d));
+    }
+    return 0;
+}
+
 static int usage(const char *why, const char *arg)
 {
     fprintf(stderr, "mecanum-sitl: %s%s%s\n", why, arg != NULL ? ": " : "", arg != NULL ? arg : "");
     fprintf(stderr, "usage: mecanum-sitl [--tcp PORT] [--udp PORT] [--speedup X | --lockstep] "
                     "[--duration S] [--sysid N] [--noise COUNTS] [--seed N] [--traction N] "
                     "[--param NAME=VALUE]... [--params FILE] [--flash FILE] [--flash-cut N] "
-                    "[--fault WHEN:KIND[:ARG...]]... [--inject] [--can-slcan PORT] [--can-if NAME] [--can-node N]\n");
+                    "[--fault WHEN:KIND[:ARG...]]... [--inject] [--can-slcan PORT] [--can-if NAME] [--can-node N] "
+                    "[--signing-key HEX]\n");
     return 2;
 }
 
@@ -500,10 +525,11 @@ int main(int argc, char **argv)
     uint64_t max_ticks;
     int i;
     mavlink_message_t rx_msg;
-    mavlink_status_t rx_status;
     unsigned long can_slcan_port = 0u;
     unsigned long can_node = 1u;
     const char *can_if = NULL;
+    uint8_t sign_key[32];
+    int signing = 0;
 
     memset(&hc, 0, sizeof hc);
     memset(&sinfo, 0, sizeof sinfo);
@@ -543,6 +569,11 @@ int main(int argc, char **argv)
         } else if (strcmp(a, "--can-if") == 0 && next[0] != '\0') {
             can_if = next;
         } else if (strcmp(a, "--can-node") == 0 && parse_u(next, 127u, &can_node) == 0 && can_node >= 1u) {
+        } else if (strcmp(a, "--signing-key") == 0) {
+            if (parse_key(next, sign_key) != 0) {
+                return usage("--signing-key wants 64 hex digits", NULL);
+            }
+            signing = 1;
         } else if (strcmp(a, "--param") == 0) {
             if (param_arg(next) != 0) {
                 return usage("bad parameter", next);
@@ -642,7 +673,15 @@ int main(int argc, char **argv)
     id.board_id = (uint8_t)MEC_BOARD_SITL;
     id.build_hash = (uint64_t)MEC_BUILD_HASH;
     (void)mec_app_mav_init(&g_mav, &g_app, &id, (uint8_t)sysid, 1u, (uint8_t)MAVLINK_COMM_1, send_msg, NULL);
-    memset(&rx_status, 0, sizeof rx_status);
+    {
+        /* MAVLink's signing clock: 10 us units since 2015-01-01 00:00 UTC */
+        struct timespec now;
+        uint64_t t_10us = 0u;
+        if (clock_gettime(CLOCK_REALTIME, &now) == 0 && now.tv_sec > 1420070400) {
+            t_10us = (uint64_t)(now.tv_sec - 1420070400) * 100000u + (uint64_t)(now.tv_nsec / 10000);
+        }
+        (void)mec_app_mav_signing_init(&g_mav, signing ? sign_key : NULL, t_10us);
+    }
     g_socketcan.fd = -1;
     g_can_bus.listen_fd = -1;
     if (can_slcan_port != 0u || can_if != NULL) {
@@ -694,7 +733,7 @@ int main(int argc, char **argv)
         while ((n = mec_hal_serial_read(buf, (uint32_t)sizeof buf)) > 0) {
             int32_t k;
             for (k = 0; k < n; ++k) {
-                if (mavlink_parse_char(MAVLINK_COMM_0, buf[k], &rx_msg, &rx_status) == MAVLINK_FRAMING_OK &&
+                if (mec_app_mav_accept(&g_mav, mavlink_parse_char(MAVLINK_COMM_0, buf[k], &rx_msg, NULL), &rx_msg) == 1 &&
                     !handle_injection(&rx_msg, (uint8_t)sysid, inject)) {
                     mec_app_mav_receive(&g_mav, &rx_msg);
                 }

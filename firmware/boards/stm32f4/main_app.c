@@ -209,6 +209,11 @@ __attribute__((noinline)) static int32_t boot(void)
     id.board_id = (uint8_t)mec_board.board_id;
     id.build_hash = (uint64_t)MEC_BUILD_HASH;
     st = mec_app_mav_init(&app_mav, &app, &id, 1u, 1u, (uint8_t)MAVLINK_COMM_1, send_mav, NULL);
+    if (st == MEC_OK) {
+        /* Unkeyed at boot: SETUP_SIGNING provisions a key, kept in RAM only. No real-time
+         * clock, so the signing clock starts at 0 and follows the host's signed messages. */
+        st = mec_app_mav_signing_init(&app_mav, NULL, 0u);
+    }
     can.upload = &upload;
     can.params = &app_mav.link_params;
     can.identity = id;
@@ -246,7 +251,8 @@ int main(void)
         for (int32_t i = 0; i < n && boot_app_status == MEC_OK; i++) {
             static mavlink_message_t rx;
             mavlink_status_t st;
-            if (mavlink_frame_char(MAVLINK_COMM_0, bytes[i], &rx, &st) == MAVLINK_FRAMING_OK) {
+            /* with a key, the plant's MEC_PLANT_COUNTS must be signed like everything else */
+            if (mec_app_mav_accept(&app_mav, mavlink_frame_char(MAVLINK_COMM_0, bytes[i], &rx, &st), &rx) == 1) {
                 if (mec_board.plant_link != 0u && rx.msgid == MAVLINK_MSG_ID_MEC_PLANT_COUNTS) {
                     on_plant_counts(&rx);
                 } else {

@@ -132,6 +132,31 @@ static inline void rot_minus(int32_t c, int32_t s, int32_t x, int32_t y, int32_t
 #endif
 }
 
+/*
+ * The same values as rot_minus when |x|, |y| < 2^30 for both vectors (64 m/s in Q24,
+ * 1024 m/s^2 in Q20, far beyond any robot but inside the trajectory check's 128 m/s and
+ * 2048 m/s^2 per axis): with |c|, |s| <= 2^30, |c x + s y| <= 2^30 (|x| + |y|) <= 2^61 - 2^31,
+ * so the rounded quotient is below 2^31 and the saturation cannot act. One test of the four
+ * inputs instead of a saturation check per result.
+ */
+static inline int rot_inputs_small(int32_t a, int32_t b, int32_t c, int32_t d)
+{
+    /* |v| < 2^30  <=>  v + 2^30 in [0, 2^31): bit 31 clear in all four */
+    const uint32_t any = ((uint32_t)a + 0x40000000u) | ((uint32_t)b + 0x40000000u) | ((uint32_t)c + 0x40000000u) |
+                         ((uint32_t)d + 0x40000000u);
+    return (any & 0x80000000u) == 0u;
+}
+
+static inline void rot_minus_small(int32_t c, int32_t s, int32_t x, int32_t y, int32_t *bx, int32_t *by)
+{
+#if MEC_FIX_MUL_16X16
+    rot_minus(c, s, x, y, bx, by);
+#else
+    *bx = mec_ctl_rshr32(mec_ctl_mul64(c, x) + mec_ctl_mul64(s, y), 30u);
+    *by = mec_ctl_rshr32(mec_ctl_mul64(c, y) - mec_ctl_mul64(s, x), 30u);
+#endif
+}
+
 mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl_output_t *out)
 {
     const mec_geom_t *g;
@@ -162,9 +187,14 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         ctl->ref_elapsed_us = ctl->traj.elapsed_us;
         (void)mec_traj_advance(&ctl->traj, g->period_us);
         mec_sincos(ref.psi, &s30, &c30);
-        rot_minus(c30, s30, ref.vx_q24_m_s, ref.vy_q24_m_s, &nu.vx_q24_m_s, &nu.vy_q24_m_s);
+        if (rot_inputs_small(ref.vx_q24_m_s, ref.vy_q24_m_s, ref.ax_q20_m_s2, ref.ay_q20_m_s2)) {
+            rot_minus_small(c30, s30, ref.vx_q24_m_s, ref.vy_q24_m_s, &nu.vx_q24_m_s, &nu.vy_q24_m_s);
+            rot_minus_small(c30, s30, ref.ax_q20_m_s2, ref.ay_q20_m_s2, &acc.ax_q20_m_s2, &acc.ay_q20_m_s2);
+        } else {
+            rot_minus(c30, s30, ref.vx_q24_m_s, ref.vy_q24_m_s, &nu.vx_q24_m_s, &nu.vy_q24_m_s);
+            rot_minus(c30, s30, ref.ax_q20_m_s2, ref.ay_q20_m_s2, &acc.ax_q20_m_s2, &acc.ay_q20_m_s2);
+        }
         nu.omega_q24_rad_s = ref.omega_q24_rad_s;
-        rot_minus(c30, s30, ref.ax_q20_m_s2, ref.ay_q20_m_s2, &acc.ax_q20_m_s2, &acc.ay_q20_m_s2);
         acc.alpha_q20_rad_s2 = ref.alpha_q20_rad_s2;
         /* 3-4: inverse kinematics and feedforward */
         mec_kin_inverse(g, &nu, out->rate_ref_q16);
@@ -190,7 +220,16 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
 
     /* 5: measured rates, from the deltas against the odometry's reference counts; like the
      * references they are limited to +-2^14 rad/s (Q16 +-2^30), so that differences fit */
-    if (ctl->odom.counter_bits == 16u) {
+    if ((ctl->odom.counter_bits == 16u) && (g->rate_per_count_q16 < 32768)) {
+        /* |d| <= 2^15 and 0 < rate_per_count < 2^15: |d rate_per_count| <= 2^30 - 2^15, the
+         * 32-bit product is exact and inside the clamp, so neither can act (the same bits as
+         * the general loop below); the sign extension is (u ^ 2^15) - 2^15 on the low half */
+        const int32_t rpc = g->rate_per_count_q16;
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            const int32_t d = (int32_t)(((in->enc_counts[i] - ctl->odom.last_counts[i]) & 0xFFFFu) ^ 0x8000u) - 32768;
+            out->rate_meas_q16[i] = d * rpc;
+        }
+    } else if (ctl->odom.counter_bits == 16u) {
         for (i = 0; i < MEC_WHEELS; ++i) {
             const int32_t d = mec_s32_from_u16((uint16_t)((in->enc_counts[i] - ctl->odom.last_counts[i]) & 0xFFFFu));
             out->rate_meas_q16[i] = mec_ctl_clamp_bits(mec_ctl_sat32(mec_ctl_mul64(d, g->rate_per_count_q16)), 30u);
@@ -215,7 +254,7 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
                             mec_ctl_mul64(g->null_q30[2], out->rate_meas_q16[2]) +
                             mec_ctl_mul64(g->null_q30[3], out->rate_meas_q16[3]);
 #endif
-        const int32_t raw = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(acc, 30u), 30u);
+        const int32_t raw = mec_ctl_rshr32_clamp(acc, 30u, 30u); /* saturate, then clamp: the same */
         /* both within +-2^30: the difference fits */
         ctl->slip_filt_q16 += mec_ctl_rshr_s32(raw - ctl->slip_filt_q16, (uint32_t)MEC_CTL_SLIP_FILTER_SHIFT);
     }
@@ -234,7 +273,10 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         }
     } else {
         uint32_t sat;
-        int32_t peak = 0;
+        /* |U_i| > supply  <=>  U_i + supply outside [0, 2 supply] (0 < supply <= 100 V and
+         * |U_i| < 2^31 - 2^23: no wrap) */
+        const uint32_t supply = (uint32_t)g->supply_q16;
+        uint32_t over = 0u;
         /* Gains below MEC_GEOM_PI_FAST_* make the per-term limits of the general path
          * unreachable (|e| < 2^31: |kp e| / 2^24 < 2^29 - 2^7 and |ki_dt e| / 2^22 < 2^28 - 2^8),
          * so the fast path drops them and gives the same bits; mec_geom_compute accepts larger
@@ -249,32 +291,33 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
                 const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
                 const int32_t p = mec_ctl_mulr(g->kp_q24, e, 24u);
                 err[i] = e;
-                unsat[i] = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + out->volt_ff_q16[i];
-                out->volt_q16[i] = unsat[i];
-                {
-                    const int32_t a = (unsat[i] < 0) ? -unsat[i] : unsat[i];
-                    peak = (a > peak) ? a : peak;
-                }
+                const int32_t u = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + out->volt_ff_q16[i];
+                out->volt_q16[i] = u;
+                over |= ((uint32_t)u + supply > 2u * supply) ? 1u : 0u;
             }
         } else {
             for (i = 0; i < MEC_WHEELS; ++i) {
                 const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
                 const int32_t p = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->kp_q24, e), 24u), 29u);
                 err[i] = e;
-                unsat[i] = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + out->volt_ff_q16[i];
-                out->volt_q16[i] = unsat[i];
-                {
-                    const int32_t a = (unsat[i] < 0) ? -unsat[i] : unsat[i];
-                    peak = (a > peak) ? a : peak;
-                }
+                const int32_t u = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + out->volt_ff_q16[i];
+                out->volt_q16[i] = u;
+                over |= ((uint32_t)u + supply > 2u * supply) ? 1u : 0u;
             }
         }
         /* 7: saturation */
         /* The three terms are below 2^29, 2^23 and 2^29 in magnitude, so |unsat| < 2^31 and
-         * the negation cannot overflow. peak = max |U_i| <= limit means the saturation would
+         * the negation cannot overflow. max |U_i| <= limit means the saturation would
          * change nothing and return 0, so it is called only above the limit (which
          * mec_geom_compute makes positive). */
-        sat = (peak > g->supply_q16) ? mec_alloc_saturate(g, out->volt_q16, g->supply_q16) : 0u;
+        sat = 0u;
+        if (over != 0u) {
+            /* the unsaturated commands, for the winding test of step 8 */
+            for (i = 0; i < MEC_WHEELS; ++i) {
+                unsat[i] = out->volt_q16[i];
+            }
+            sat = mec_alloc_saturate(g, out->volt_q16, g->supply_q16);
+        }
         flags |= sat;
         if (sat != 0u) {
             ctl->sat_ticks += 1u;
@@ -282,16 +325,25 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         /* 8: conditional integration; |integrator| <= supply limit, one step <= 16 V */
         {
             const int32_t lim = g->supply_q16 * 256; /* supply <= 100 V: fits */
-            for (i = 0; i < MEC_WHEELS; ++i) {
-                const int winding = (sat != 0u) && (((err[i] > 0) && (unsat[i] > 0)) || ((err[i] < 0) && (unsat[i] < 0)));
-                if (winding) {
-                    flags |= MEC_CTL_FLAG_INTEG_HELD;
-                } else {
-                    const int32_t inc =
-                        fast ? mec_ctl_mulr(g->ki_dt_q30, err[i], 22u)
-                             : mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->ki_dt_q30, err[i]), 22u), 28u);
-                    const int32_t v = ctl->integ_q24[i] + inc;
+            if ((sat == 0u) && fast) {
+                /* the common tick: nothing saturated, so nothing winds */
+                for (i = 0; i < MEC_WHEELS; ++i) {
+                    const int32_t v = ctl->integ_q24[i] + mec_ctl_mulr(g->ki_dt_q30, err[i], 22u);
                     ctl->integ_q24[i] = (v > lim) ? lim : (v < -lim) ? -lim : v;
+                }
+            } else {
+                for (i = 0; i < MEC_WHEELS; ++i) {
+                    /* unsat is set whenever sat != 0 */
+                    const int winding = (sat != 0u) && (((err[i] > 0) && (unsat[i] > 0)) || ((err[i] < 0) && (unsat[i] < 0)));
+                    if (winding) {
+                        flags |= MEC_CTL_FLAG_INTEG_HELD;
+                    } else {
+                        const int32_t inc =
+                            fast ? mec_ctl_mulr(g->ki_dt_q30, err[i], 22u)
+                                 : mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->ki_dt_q30, err[i]), 22u), 28u);
+                        const int32_t v = ctl->integ_q24[i] + inc;
+                        ctl->integ_q24[i] = (v > lim) ? lim : (v < -lim) ? -lim : v;
+                    }
                 }
             }
         }

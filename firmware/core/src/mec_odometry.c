@@ -293,8 +293,13 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
     }
     if (odom->counter_bits == 16u) {
         for (i = 0; i < MEC_WHEELS; i++) {
-            /* a 16-bit delta is within +-2^15, always below the limit */
-            d[i] = mec_s32_from_u16((uint16_t)(counts[i] - odom->last_counts[i]));
+            /* a 16-bit delta is within +-2^15, always below the limit; the sign extension of
+             * the low half as (u ^ 2^15) - 2^15, which gcc makes one SXTH */
+#if defined(__ARM_ARCH_6M__)
+            d[i] = mec_s32_from_u16((uint16_t)(counts[i] - odom->last_counts[i])); /* fewer spills there */
+#else
+            d[i] = (int32_t)(((counts[i] - odom->last_counts[i]) & 0xFFFFu) ^ 0x8000u) - 32768;
+#endif
             odom->last_counts[i] = counts[i];
         }
     } else {

@@ -48,9 +48,18 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     out = args.out or default_out_dir()
     p = _printer()
+    key = None
+    if args.signing_key_file is not None:
+        from .sitl.client import read_key_file
+
+        try:
+            key = read_key_file(args.signing_key_file)
+        except ValueError as exc:
+            print(f"mecanum run: {exc}", file=sys.stderr)
+            return 2
     try:
         res = execute_run(args.connect, args.traj_file, out, traj_id=args.traj_id,
-                          telemetry_hz=args.telemetry_hz, print_fn=p)
+                          telemetry_hz=args.telemetry_hz, print_fn=p, secret_key=key)
     except KeyboardInterrupt:
         p(f"run directory (cut short): {out}")
         return 130
@@ -90,6 +99,8 @@ def add_run_commands(subparsers) -> None:
     r.add_argument("--traj-id", type=int, default=1, help="trajectory id for the upload, 1 .. 65535 (default 1)")
     r.add_argument("--telemetry-hz", type=int, default=50,
                    help="pose, wheel and trajectory telemetry rate during the run [Hz] (default 50)")
+    r.add_argument("--signing-key-file", metavar="FILE",
+                   help="MAVLink 2 signing key of a keyed robot: a file of 64 hex digits")
     r.set_defaults(func=cmd_run)
 
     rp = subparsers.add_parser("report", help="rewrite the summary and plots of a run directory from its logs")

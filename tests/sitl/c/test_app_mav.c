@@ -1,7 +1,7 @@
 /*
  * test_app_mav.c - the application behind MAVLink (firmware/app/mec_app_mav.c): commands and
  * their acknowledgements, refusals, the application's parameters in the standard protocol, and
- * the telemetry schedule as it appears on the link.
+ * the telemetry schedule as it appears on the link; MAVLink 2 signing and SETUP_SIGNING.
  */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -65,6 +65,7 @@ static int setup(void **state)
     const mec_link_identity_t id = {.version_major = 1u, .version_minor = 2u, .version_patch = 3u, .board_id = 0u, .build_hash = 0x1122334455667788ull};
     mec_robot_params_t params;
     (void)state;
+    memset(m_mavlink_status, 0, sizeof m_mavlink_status); /* no signing left from a previous test */
     mec_param_defaults(&params);
     assert_int_equal(mec_upload_init(&upload, &cfg, buf0, buf1, CAP, bits, WORDS), MEC_OK);
     assert_int_equal(mec_app_init(&app, &params, &pose, counts, &upload), MEC_OK);
@@ -86,6 +87,8 @@ static void test_init_refuses_null(void **state)
     (void)state;
     assert_int_equal(mec_app_mav_init(NULL, &app, &id, 1u, 1u, 0u, capture, NULL), MEC_ERR_NULL);
     assert_int_equal(mec_app_mav_init(&mav, &app, &id, 1u, 1u, 0u, NULL, NULL), MEC_ERR_NULL);
+    assert_int_equal(mec_app_mav_init(&mav, &app, &id, 1u, 1u, (uint8_t)MAVLINK_COMM_NUM_BUFFERS, capture, NULL),
+                     MEC_ERR_ARG);
 }
 
 static void test_commands_are_acknowledged(void **state)
@@ -379,6 +382,330 @@ static void test_telemetry_rates_on_the_link(void **state)
     assert_int_equal(mavlink_msg_mec_event_get_flag(last_of(MAVLINK_MSG_ID_MEC_EVENT)), MEC_FAULT_ESTOP);
 }
 
+// ---- signing ---------------------------------------------------------------------------------
+
+/* The robot parses on COMM_0 and sends on COMM_1; the host encodes on COMM_2 and checks the
+ * robot's signatures on COMM_3. Timestamps in 10 us since 2015-01-01. */
+enum { ROBOT_T0 = 1000000, HOST_T0 = 2000000 };
+static const uint8_t key_a[32] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16,
+                                  17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32};
+static const uint8_t key_b[32] = {0xA5, 0x5A, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16,
+                                  17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 0x77};
+static const uint8_t key_zero[32];
+static mavlink_signing_t host_sign;
+
+/* The host signs what it encodes with key (NULL: unsigned), its clock running on. */
+static void host_key(const uint8_t *key)
+{
+    if (key == NULL) {
+        mavlink_get_channel_status(MAVLINK_COMM_2)->signing = NULL;
+        return;
+    }
+    memcpy(host_sign.secret_key, key, sizeof host_sign.secret_key);
+    host_sign.flags = (uint8_t)MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
+    host_sign.link_id = 1u;
+    if (host_sign.timestamp < (uint64_t)HOST_T0) {
+        host_sign.timestamp = (uint64_t)HOST_T0;
+    }
+    mavlink_get_channel_status(MAVLINK_COMM_2)->signing = &host_sign;
+}
+
+static uint16_t to_bytes(const mavlink_message_t *msg, uint8_t *b)
+{
+    return mavlink_msg_to_send_buffer(b, msg);
+}
+
+/* Feeds bytes through the robot's parser; what passes goes to mec_app_mav_receive. Returns the
+ * number of messages that passed. */
+static int feed_bytes(const uint8_t *b, uint16_t n)
+{
+    static mavlink_message_t rx;
+    int passed = 0;
+    uint16_t i;
+    for (i = 0u; i < n; ++i) {
+        const int r = mec_app_mav_accept(&mav, mavlink_frame_char(MAVLINK_COMM_0, b[i], &rx, NULL), &rx);
+        assert_true(r >= 0);
+        if (r == 1) {
+            mec_app_mav_receive(&mav, &rx);
+            passed++;
+        }
+    }
+    return passed;
+}
+
+static int feed(const mavlink_message_t *msg)
+{
+    uint8_t b[MAVLINK_MAX_PACKET_LEN];
+    return feed_bytes(b, to_bytes(msg, b));
+}
+
+static void pack_command(uint8_t cmd, mavlink_message_t *msg)
+{
+    (void)mavlink_msg_mec_command_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, msg, 1u, 1u, cmd, 0u);
+}
+
+static void pack_setup_signing(uint8_t sys, const uint8_t *key, uint64_t t, mavlink_message_t *msg)
+{
+    (void)mavlink_msg_setup_signing_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, msg, sys, 1u, key, t);
+}
+
+/* 1 when the robot's message carries a valid signature under key (checked by MAVLink's parser
+ * on a channel of its own, from a fresh state). */
+static int robot_signed_with(const mavlink_message_t *msg, const uint8_t *key)
+{
+    static mavlink_signing_t check;
+    static mavlink_signing_streams_t streams;
+    static mavlink_message_t rx;
+    uint8_t b[MAVLINK_MAX_PACKET_LEN];
+    const uint16_t n = to_bytes(msg, b);
+    mavlink_status_t st;
+    uint8_t framing = 0u;
+    uint16_t i;
+    memset(&check, 0, sizeof check);
+    memset(&streams, 0, sizeof streams);
+    memcpy(check.secret_key, key, sizeof check.secret_key);
+    mavlink_get_channel_status(MAVLINK_COMM_3)->signing = &check;
+    mavlink_get_channel_status(MAVLINK_COMM_3)->signing_streams = &streams;
+    for (i = 0u; i < n; ++i) {
+        framing = mavlink_frame_char(MAVLINK_COMM_3, b[i], &rx, &st);
+    }
+    mavlink_get_channel_status(MAVLINK_COMM_3)->signing = NULL;
+    return framing == (uint8_t)MAVLINK_FRAMING_OK && (rx.incompat_flags & MAVLINK_IFLAG_SIGNED) != 0u;
+}
+
+/* The last message sent is MEC_EVENT(REFUSED, error, value msgid). */
+static void assert_refused(uint32_t msgid, uint16_t error)
+{
+    mavlink_mec_event_t ev;
+    assert_true(n_sent > 0u);
+    assert_int_equal(sent[n_sent - 1u].msgid, MAVLINK_MSG_ID_MEC_EVENT);
+    mavlink_msg_mec_event_decode(&sent[n_sent - 1u], &ev);
+    assert_int_equal(ev.kind, MEC_EVENT_KIND_REFUSED);
+    assert_int_equal(ev.error, error);
+    assert_int_equal(ev.value, (int32_t)msgid);
+}
+
+static int setup_keyed(void **state)
+{
+    (void)setup(state);
+    memset(&host_sign, 0, sizeof host_sign);
+    assert_int_equal(mec_app_mav_signing_init(&mav, key_a, (uint64_t)ROBOT_T0), MEC_OK);
+    assert_int_equal(mec_app_mav_keyed(&mav), 1);
+    return 0;
+}
+
+static int setup_unkeyed(void **state)
+{
+    (void)setup(state);
+    memset(&host_sign, 0, sizeof host_sign);
+    assert_int_equal(mec_app_mav_signing_init(&mav, NULL, 0u), MEC_OK);
+    assert_int_equal(mec_app_mav_keyed(&mav), 0);
+    return 0;
+}
+
+static void test_signing_init_refusals(void **state)
+{
+    mavlink_message_t msg;
+    (void)state;
+    pack_command((uint8_t)MEC_CMD_ARM, &msg);
+    assert_int_equal(mec_app_mav_accept(NULL, (uint8_t)MAVLINK_FRAMING_OK, &msg), MEC_ERR_NULL);
+    assert_int_equal(mec_app_mav_accept(&mav, (uint8_t)MAVLINK_FRAMING_OK, NULL), MEC_ERR_NULL);
+    assert_int_equal(mec_app_mav_signing_init(NULL, key_a, 0u), MEC_ERR_NULL);
+    assert_int_equal(mec_app_mav_keyed(NULL), 0);
+    /* unkeyed from init; an all-zero key is no key */
+    assert_int_equal(mec_app_mav_keyed(&mav), 0);
+    assert_int_equal(mec_app_mav_signing_init(&mav, key_zero, 0u), MEC_OK);
+    assert_int_equal(mec_app_mav_keyed(&mav), 0);
+    assert_int_equal(mec_app_mav_accept(&mav, (uint8_t)MAVLINK_FRAMING_OK, &msg), 1);
+    /* keyed: a frame the parser did not complete is neither handled nor answered */
+    assert_int_equal(mec_app_mav_signing_init(&mav, key_a, 0u), MEC_OK);
+    assert_int_equal(mec_app_mav_keyed(&mav), 1);
+    assert_int_equal(mec_app_mav_accept(&mav, (uint8_t)MAVLINK_FRAMING_BAD_CRC, &msg), 0);
+    assert_int_equal(mec_app_mav_accept(&mav, (uint8_t)MAVLINK_FRAMING_INCOMPLETE, &msg), 0);
+    assert_int_equal(n_sent, 0u);
+}
+
+static void test_keyed_refuses_unsigned_and_wrong_key(void **state)
+{
+    mavlink_message_t msg;
+    const uint32_t before = n_sent;
+    (void)state;
+    pack_command((uint8_t)MEC_CMD_ARM, &msg); /* unsigned */
+    assert_int_equal(feed(&msg), 0);
+    assert_refused(MAVLINK_MSG_ID_MEC_COMMAND, MEC_ERROR_PROTO_SIGNATURE);
+    assert_int_equal(n_sent, before + 1u);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), 0u);
+    assert_int_equal(app.mode, MEC_APP_DISARMED);
+    host_key(key_b);
+    pack_command((uint8_t)MEC_CMD_ARM, &msg);
+    assert_int_equal(feed(&msg), 0);
+    assert_refused(MAVLINK_MSG_ID_MEC_COMMAND, MEC_ERROR_PROTO_SIGNATURE);
+    assert_int_equal(app.mode, MEC_APP_DISARMED);
+    /* the refusal itself is signed with the robot's key */
+    assert_true(robot_signed_with(&sent[n_sent - 1u], key_a));
+    assert_false(robot_signed_with(&sent[n_sent - 1u], key_b));
+    /* an unsigned PARAM_SET changes no parameter */
+    {
+        mavlink_param_set_t p;
+        const int32_t rate = app.param[MEC_APP_P_TLM_HB_HZ];
+        uint32_t v = mec_f32_from_i32(rate + 1);
+        host_key(NULL);
+        memset(&p, 0, sizeof p);
+        p.target_system = 1u;
+        p.target_component = 1u;
+        memcpy(p.param_id, "TLM_HB_HZ", 9u);
+        memcpy(&p.param_value, &v, sizeof v);
+        p.param_type = (uint8_t)MAV_PARAM_TYPE_INT32;
+        (void)mavlink_msg_param_set_encode_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &msg, &p);
+        assert_int_equal(feed(&msg), 0);
+        assert_refused(MAVLINK_MSG_ID_PARAM_SET, MEC_ERROR_PROTO_SIGNATURE);
+        assert_int_equal(app.param[MEC_APP_P_TLM_HB_HZ], rate);
+    }
+    /* a message handed to mec_app_mav_receive without the parser's check is refused too */
+    host_key(key_a);
+    pack_command((uint8_t)MEC_CMD_ARM, &msg);
+    mec_app_mav_receive(&mav, &msg);
+    assert_refused(MAVLINK_MSG_ID_MEC_COMMAND, MEC_ERROR_PROTO_SIGNATURE);
+    assert_int_equal(app.mode, MEC_APP_DISARMED);
+    assert_memory_equal(mav.sign.secret_key, key_a, 32u);
+}
+
+static void test_keyed_accepts_signed_and_refuses_replay(void **state)
+{
+    mavlink_message_t msg;
+    uint8_t arm[MAVLINK_MAX_PACKET_LEN];
+    uint16_t n_arm;
+    mavlink_mec_command_ack_t ack;
+    (void)state;
+    host_key(key_a);
+    pack_command((uint8_t)MEC_CMD_ARM, &msg);
+    n_arm = to_bytes(&msg, arm);
+    assert_int_equal(feed_bytes(arm, n_arm), 1);
+    assert_int_equal(app.mode, MEC_APP_IDLE);
+    mavlink_msg_mec_command_ack_decode(last_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), &ack);
+    assert_int_equal(ack.error, 0);
+    assert_true(robot_signed_with(last_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), key_a));
+    /* the robot's clock follows the host's: its signatures are not older than what it saw */
+    assert_true(mav.sign.timestamp > (uint64_t)HOST_T0);
+    pack_command((uint8_t)MEC_CMD_DISARM, &msg);
+    assert_int_equal(feed(&msg), 1);
+    assert_int_equal(app.mode, MEC_APP_DISARMED);
+    /* the same ARM frame again: a replay */
+    assert_int_equal(feed_bytes(arm, n_arm), 0);
+    assert_refused(MAVLINK_MSG_ID_MEC_COMMAND, MEC_ERROR_PROTO_SIGNATURE);
+    assert_int_equal(app.mode, MEC_APP_DISARMED);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), 2u);
+}
+
+static void test_keyed_accepts_allow_listed_unsigned_reads(void **state)
+{
+    mavlink_message_t msg;
+    mavlink_param_value_t v;
+    const char no_name[16] = {0};
+    (void)state;
+    (void)mavlink_msg_param_request_read_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &msg, 1u, 1u, no_name, 0);
+    assert_int_equal(feed(&msg), 1);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_EVENT), 0u);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_PARAM_VALUE), 1u);
+    mavlink_msg_param_value_decode(last_of(MAVLINK_MSG_ID_PARAM_VALUE), &v);
+    assert_int_equal(v.param_index, 0);
+    assert_true(robot_signed_with(last_of(MAVLINK_MSG_ID_PARAM_VALUE), key_a));
+    (void)mavlink_msg_heartbeat_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &msg, (uint8_t)MAV_TYPE_GCS,
+                                          (uint8_t)MAV_AUTOPILOT_INVALID, 0u, 0u, 0u);
+    assert_int_equal(feed(&msg), 1);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_EVENT), 0u);
+    /* allow-listed and signed with another key: still only a read, accepted (as MAVLink's
+     * accept_unsigned_callback does) */
+    host_key(key_b);
+    (void)mavlink_msg_param_request_read_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &msg, 1u, 1u, no_name, 1);
+    assert_int_equal(feed(&msg), 1);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_PARAM_VALUE), 2u);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_EVENT), 0u);
+    /* MEC_COMMAND(IDENTIFY) unsigned: answered (it only reads), signed with the robot's key;
+     * the same message with another command is refused */
+    host_key(NULL);
+    pack_command((uint8_t)MEC_CMD_IDENTIFY, &msg);
+    assert_int_equal(feed(&msg), 1);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_EVENT), 0u);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_IDENTITY), 1u);
+    assert_true(robot_signed_with(last_of(MAVLINK_MSG_ID_MEC_IDENTITY), key_a));
+    pack_command((uint8_t)MEC_CMD_ARM, &msg);
+    (void)feed(&msg);
+    assert_refused(MAVLINK_MSG_ID_MEC_COMMAND, (uint16_t)MEC_ERROR_PROTO_SIGNATURE);
+    assert_int_equal(app.mode, MEC_APP_DISARMED);
+}
+
+static void test_setup_signing_when_unkeyed(void **state)
+{
+    mavlink_message_t msg;
+    (void)state;
+    /* to another robot: ignored */
+    pack_setup_signing(2u, key_a, (uint64_t)ROBOT_T0, &msg);
+    assert_int_equal(feed(&msg), 1);
+    assert_int_equal(mec_app_mav_keyed(&mav), 0);
+    /* unsigned, to us: the first key is taken */
+    pack_setup_signing(1u, key_a, (uint64_t)ROBOT_T0, &msg);
+    assert_int_equal(feed(&msg), 1);
+    assert_int_equal(mec_app_mav_keyed(&mav), 1);
+    assert_memory_equal(mav.sign.secret_key, key_a, 32u);
+    assert_true(mav.sign.timestamp >= (uint64_t)ROBOT_T0);
+    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_EVENT), 0u);
+    pack_command((uint8_t)MEC_CMD_ARM, &msg);
+    assert_int_equal(feed(&msg), 0);
+    assert_refused(MAVLINK_MSG_ID_MEC_COMMAND, MEC_ERROR_PROTO_SIGNATURE);
+    assert_int_equal(app.mode, MEC_APP_DISARMED);
+    host_key(key_a);
+    pack_command((uint8_t)MEC_CMD_ARM, &msg);
+    assert_int_equal(feed(&msg), 1);
+    assert_int_equal(app.mode, MEC_APP_IDLE);
+    assert_true(robot_signed_with(last_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), key_a));
+}
+
+static void test_setup_signing_when_keyed(void **state)
+{
+    mavlink_message_t msg;
+    (void)state;
+    /* unsigned: refused, the key stays */
+    pack_setup_signing(1u, key_b, 0u, &msg);
+    assert_int_equal(feed(&msg), 0);
+    assert_refused(MAVLINK_MSG_ID_SETUP_SIGNING, MEC_ERROR_PROTO_SIGNATURE);
+    assert_memory_equal(mav.sign.secret_key, key_a, 32u);
+    /* signed with another key (the one it tries to set): refused */
+    host_key(key_b);
+    pack_setup_signing(1u, key_b, 0u, &msg);
+    assert_int_equal(feed(&msg), 0);
+    assert_refused(MAVLINK_MSG_ID_SETUP_SIGNING, MEC_ERROR_PROTO_SIGNATURE);
+    assert_memory_equal(mav.sign.secret_key, key_a, 32u);
+    /* an unsigned clear: refused */
+    host_key(NULL);
+    pack_setup_signing(1u, key_zero, 0u, &msg);
+    assert_int_equal(feed(&msg), 0);
+    assert_int_equal(mec_app_mav_keyed(&mav), 1);
+    /* signed with the current key: the new key replaces it */
+    host_key(key_a);
+    pack_setup_signing(1u, key_b, 0u, &msg);
+    assert_int_equal(feed(&msg), 1);
+    assert_memory_equal(mav.sign.secret_key, key_b, 32u);
+    pack_command((uint8_t)MEC_CMD_ARM, &msg);
+    assert_int_equal(feed(&msg), 0);
+    assert_refused(MAVLINK_MSG_ID_MEC_COMMAND, MEC_ERROR_PROTO_SIGNATURE);
+    assert_int_equal(app.mode, MEC_APP_DISARMED);
+    host_key(key_b);
+    pack_command((uint8_t)MEC_CMD_ARM, &msg);
+    assert_int_equal(feed(&msg), 1);
+    assert_int_equal(app.mode, MEC_APP_IDLE);
+    assert_true(robot_signed_with(last_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), key_b));
+    /* a clear signed with the current key: back to no key, nothing signed */
+    pack_setup_signing(1u, key_zero, 0u, &msg);
+    assert_int_equal(feed(&msg), 1);
+    assert_int_equal(mec_app_mav_keyed(&mav), 0);
+    host_key(NULL);
+    pack_command((uint8_t)MEC_CMD_DISARM, &msg);
+    assert_int_equal(feed(&msg), 1);
+    assert_int_equal(app.mode, MEC_APP_DISARMED);
+    assert_int_equal(last_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK)->incompat_flags & MAVLINK_IFLAG_SIGNED, 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -390,6 +717,12 @@ int main(void)
         cmocka_unit_test_setup(test_parameter_list_is_both_tables, setup),
         cmocka_unit_test_setup(test_start_refuses_a_trajectory_away_from_the_pose, setup),
         cmocka_unit_test_setup(test_start_tolerance_is_a_parameter, setup),
+        cmocka_unit_test_setup(test_signing_init_refusals, setup),
+        cmocka_unit_test_setup(test_keyed_refuses_unsigned_and_wrong_key, setup_keyed),
+        cmocka_unit_test_setup(test_keyed_accepts_signed_and_refuses_replay, setup_keyed),
+        cmocka_unit_test_setup(test_keyed_accepts_allow_listed_unsigned_reads, setup_keyed),
+        cmocka_unit_test_setup(test_setup_signing_when_unkeyed, setup_unkeyed),
+        cmocka_unit_test_setup(test_setup_signing_when_keyed, setup_keyed),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -15,7 +15,15 @@ __all__ = ["add_params_commands"]
 
 
 def _client(args: argparse.Namespace) -> ParamClient:
-    return ParamClient(args.connect, timeout_s=args.timeout)
+    key = None
+    if args.signing_key_file is not None:
+        from ..sitl.client import read_key_file
+
+        try:
+            key = read_key_file(args.signing_key_file)
+        except ValueError as exc:
+            raise ParamsError(str(exc)) from None
+    return ParamClient(args.connect, timeout_s=args.timeout, secret_key=key)
 
 
 def _fmt_range(spec) -> str:
@@ -107,6 +115,8 @@ def add_params_commands(subparsers) -> argparse.ArgumentParser:
                        help="pymavlink address of the robot, e.g. tcp:127.0.0.1:5760")
         q.add_argument("--timeout", type=float, default=1.0, metavar="S",
                        help="seconds to wait for each answer (default 1)")
+        q.add_argument("--signing-key-file", metavar="FILE",
+                       help="MAVLink 2 signing key of a keyed robot: a file of 64 hex digits")
 
     q = sub.add_parser("list", help="every parameter: name, value, unit, range")
     common(q)

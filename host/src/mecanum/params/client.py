@@ -22,14 +22,18 @@ import struct
 import time
 from typing import Any
 
+from ..link.mavlink import dialect
 from .errors import ParamRefused, ParamsError
 
 __all__ = ["ParamClient", "float_carries", "NAME_MAX"]
 
 NAME_MAX = 16          # MAVLink param_id
-_INT32 = 6             # MAV_PARAM_TYPE_INT32
-_REFUSED = 4           # MEC_EVENT_KIND_REFUSED
-_PARAM_NAME = 301      # MEC_ERROR_PARAM_NAME
+# from the dialect (shared/protocol/mecanum.xml), never typed in
+_D = dialect()
+_REFUSED = _D.MEC_EVENT_KIND_REFUSED
+_SIGNATURE = _D.MEC_ERROR_PROTO_SIGNATURE
+_PARAM_NAME = _D.MEC_ERROR_PARAM_NAME
+_INT32 = _D.MAV_PARAM_TYPE_INT32
 
 
 def float_carries(value: int) -> bool:
@@ -80,13 +84,16 @@ class ParamClient:
         host_hash32: the protocol hash to require (default: this host's definitions).
         identify: check the robot's identity first (default True).
         client: an open mecanum.sitl.MavClient to use instead of connecting (not closed here).
+        secret_key: 32-byte MAVLink 2 signing key of a keyed robot (docs/protocol.md, "Message
+            signing"); without it a keyed robot refuses every set.
 
     Raises ParamsError when nothing answers, or when the robot speaks another protocol.
     Not thread-safe; use as a context manager or call close().
     """
 
     def __init__(self, address: str, *, timeout_s: float = 1.0, retries: int = 3,
-                 host_hash32: int | None = None, identify: bool = True, client: Any = None) -> None:
+                 host_hash32: int | None = None, identify: bool = True, client: Any = None,
+                 secret_key: bytes | None = None) -> None:
         if not isinstance(address, str) or not address:
             raise ParamsError(f"address must be a pymavlink connection string, got {address!r}")
         if not (isinstance(timeout_s, (int, float)) and 0 < timeout_s <= 60):
@@ -103,7 +110,7 @@ class ParamClient:
             from ..sitl.client import MavClient
 
             try:
-                client = MavClient(address)
+                client = MavClient(address, secret_key=secret_key)
             except OSError as exc:
                 raise ParamsError(f"no robot answers at {address}: {exc.strerror or exc}") from None
         self.client = client
@@ -175,7 +182,7 @@ class ParamClient:
             if kind == "MEC_EVENT":
                 if f["kind"] == _REFUSED:
                     refused = f
-                    if name is not None and f["error"] == _PARAM_NAME:
+                    if (name is not None and f["error"] == _PARAM_NAME) or f["error"] == _SIGNATURE:
                         return None, refused
                 continue
             if (name is not None and _name(f["param_id"]) == name) or \
@@ -259,11 +266,15 @@ class ParamClient:
         for _ in range(self.retries + 1):
             self._mav.param_set_send(*self._tgt(), name.encode(), float(value), _INT32)
             f, refused = self._wait(name, None, self.timeout_s)
-            if f is not None or (refused is not None and refused["error"] == _PARAM_NAME):
+            if f is not None or (refused is not None and refused["error"] in (_PARAM_NAME, _SIGNATURE)):
                 break
         if f is None:
             if refused is not None and refused["error"] == _PARAM_NAME:
                 raise self._unknown(name)
+            if refused is not None and refused["error"] == _SIGNATURE:
+                raise ParamRefused(f"the robot at {self.address} refused PARAM_SET {name}: it has a MAVLink "
+                                   "signing key and takes changes only signed with it (pass the key with "
+                                   "--signing-key-file, or secret_key=)", code=_SIGNATURE, kept=None)
             raise ParamsError(f"the robot at {self.address} did not answer PARAM_SET {name} within "
                               f"{self.retries + 1} x {self.timeout_s:g} s")
         got = self._int(f)

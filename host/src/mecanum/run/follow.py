@@ -233,7 +233,8 @@ def _check_reachable(address: str, timeout_s: float) -> None:
 def execute_run(address: str, traj_path: str | Path, out_dir: str | Path, *, traj_id: int = 1,
                 telemetry_hz: int = 50, print_fn: Callable[[str], None] = print,
                 status_interval_s: float = 0.5, stall_timeout_s: float = 5.0,
-                identity_timeout_s: float = 2.0, host_hash32: int | None = None) -> RunResult:
+                identity_timeout_s: float = 2.0, host_hash32: int | None = None,
+                secret_key: bytes | None = None) -> RunResult:
     """Runs the trajectory file at traj_path on the robot at address; writes out_dir.
 
     telemetry_hz sets TLM_POSE_HZ, TLM_WHEEL_HZ and TLM_TRAJ_HZ for the run. print_fn receives
@@ -258,7 +259,9 @@ def execute_run(address: str, traj_path: str | Path, out_dir: str | Path, *, tra
     cmd = _enum("MEC_CMD")
     mode = _enum("MEC_MODE")
     try:
-        client = _can_client(address) if on_can else MavClient(address)
+        if on_can and secret_key is not None:
+            raise RunError("a signing key applies to MAVLink only: CAN has no message signing")
+        client = _can_client(address) if on_can else MavClient(address, secret_key=secret_key)
     except OSError as exc:
         raise RunError(f"no robot answers at {address}: {exc.strerror or exc}") from None
     writer = RunWriter(out_dir)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 import time
 from typing import Any
@@ -10,7 +11,7 @@ from pymavlink import mavutil
 
 from mecanum.link.mavlink import MavlinkCodec, dialect
 
-__all__ = ["MavClient", "unreachable"]
+__all__ = ["MavClient", "read_key_file", "unreachable"]
 
 
 def unreachable(address: str, timeout_s: float) -> str | None:
@@ -32,6 +33,21 @@ def unreachable(address: str, timeout_s: float) -> str | None:
                 "(is the robot or SITL running, and is the address right?)")
 
 
+def read_key_file(path: str | os.PathLike) -> bytes:
+    """The 32-byte MAVLink 2 signing key in a file: 64 hex digits (whitespace around them
+    allowed), as `mecanum-sitl --signing-key` takes it. ValueError naming the file otherwise."""
+    try:
+        text = open(path, encoding="ascii", errors="strict").read().strip()
+    except OSError as exc:
+        raise ValueError(f"signing key file {str(path)!r} cannot be read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"signing key file {str(path)!r} is not text: it must hold 64 hex digits") from None
+    if len(text) != 64 or any(ch not in "0123456789abcdefABCDEF" for ch in text):
+        raise ValueError(f"signing key file {str(path)!r} must hold exactly 64 hex digits (32 bytes), "
+                         f"it holds {len(text)} characters")
+    return bytes.fromhex(text)
+
+
 class MavClient:
     """pymavlink connection (any of its address forms: ``tcp:HOST:PORT``, ``udpout:HOST:PORT``,
     a serial device) speaking the mecanum dialect, as system 255 / component 190.
@@ -39,18 +55,36 @@ class MavClient:
     ``send(name, fields)`` encodes with ``MavlinkCodec`` (values checked against the definitions;
     the target ids are filled in); ``recv(types, timeout_s)`` returns the next message of one of
     the given types as (name, fields), or None after timeout_s.
+
+    With ``secret_key`` (32 bytes), MAVLink 2 signing (docs/protocol.md "Message signing"):
+    everything sent is signed, the dialect's messages by ``MavlinkCodec`` on link id
+    ``SIGN_LINK_CODEC``, pymavlink's standard ones (``param_set``, ``conn.mav.*_send``) on
+    ``SIGN_LINK_PYMAVLINK``: two signing clocks, so two streams, each with increasing
+    timestamps as the robot's replay check wants. Received messages must carry a valid signature
+    (others are dropped, as pymavlink does), so a keyed robot's telemetry cannot be forged.
     """
 
-    def __init__(self, address: str, target_system: int = 1, target_component: int = 1) -> None:
+    SIGN_LINK_CODEC = 1
+    SIGN_LINK_PYMAVLINK = 2
+
+    def __init__(self, address: str, target_system: int = 1, target_component: int = 1, *,
+                 secret_key: bytes | None = None) -> None:
         if not isinstance(address, str) or not address:
             raise ValueError(f"address must be a pymavlink connection string, got {address!r}")
+        if secret_key is not None and (not isinstance(secret_key, bytes) or len(secret_key) != 32):
+            raise ValueError(f"secret_key must be 32 bytes or None, got {secret_key!r}")
         self.conn = mavutil.mavlink_connection(address, source_system=255, source_component=190)
         self.conn.mav = dialect().MAVLink(self.conn, srcSystem=255, srcComponent=190)
         self.conn.mav.robust_parsing = True
         # pymavlink would otherwise replace the parser by its default dialect's on the first
         # MAVLink 2 byte it sees.
         self.conn.first_byte = False
-        self.codec = MavlinkCodec(255, 190)
+        self.secret_key = secret_key
+        if secret_key is not None:
+            self.conn.setup_signing(secret_key, sign_outgoing=True, link_id=self.SIGN_LINK_PYMAVLINK)
+            self.codec = MavlinkCodec(255, 190, secret_key=secret_key, link_id=self.SIGN_LINK_CODEC)
+        else:
+            self.codec = MavlinkCodec(255, 190)
         self.target = {"target_system": target_system, "target_component": target_component}
 
     def send(self, name: str, fields: dict[str, Any] | None = None) -> None:
@@ -69,6 +103,22 @@ class MavClient:
             raise ValueError(f"name must be a parameter name of 1 .. 16 characters, got {name!r}")
         self.conn.mav.param_set_send(self.target["target_system"], self.target["target_component"],
                                      name.encode(), float(value), 6)  # MAV_PARAM_TYPE_INT32
+
+    def setup_signing(self, new_key: bytes, initial_timestamp: int | None = None) -> None:
+        """Sends SETUP_SIGNING: the robot takes new_key (32 bytes; all zeros clears its key) if it
+        has no key yet, or if this client signs with its current key. The message carries the
+        key in clear: provision over a link nobody else hears. This client's own key is
+        unchanged (make a new MavClient with the new key). initial_timestamp: the robot's
+        signing clock, 10 us since 2015-01-01 (default: now)."""
+        if not isinstance(new_key, bytes) or len(new_key) != 32:
+            raise ValueError(f"new_key must be 32 bytes, got {new_key!r}")
+        if initial_timestamp is None:
+            initial_timestamp = int((time.time() - 1420070400) * 100_000)
+        if isinstance(initial_timestamp, bool) or not isinstance(initial_timestamp, int) or \
+                not 0 <= initial_timestamp < 1 << 48:
+            raise ValueError(f"initial_timestamp must be an int in [0, 2**48), got {initial_timestamp!r}")
+        self.conn.mav.setup_signing_send(self.target["target_system"], self.target["target_component"],
+                                         new_key, initial_timestamp)
 
     def recv(self, types: str | list[str] | None = None, timeout_s: float = 1.0) -> tuple[str, dict] | None:
         want = [types] if isinstance(types, str) else types
