@@ -12,6 +12,8 @@
 #   proto-test   all of the above with gcc and clang and the strict warning set
 #   bench-protocol  upload time and wire efficiency, windowed vs mission protocol
 #                -> build/bench/protocol.json (mecanum.link.bench)
+#   bench-protocol-live  the same upload over loopback TCP to SITL with injected latency
+#                -> build/bench/protocol-live.json (mecanum.link.bench_live; about 90 s)
 #
 # Nothing generated is committed: every file here is rebuilt when a definition, the generator
 # script or the pinned pymavlink/cantools change.
@@ -110,5 +112,10 @@ bench-protocol: proto-robot
 	$(PY) -m mecanum.link.bench --segments 1000 --out $(BUILD)/bench/protocol.json
 
 TEST_TARGETS    += proto-test
-BENCH_TARGETS   += bench-protocol
+.PHONY: bench-protocol-live
+bench-protocol-live: sitl-bin
+	@mkdir -p $(BUILD)/bench
+	$(PY) -m mecanum.link.bench_live --segments 1000 --latency-ms 20 --out $(BUILD)/bench/protocol-live.json
+
+BENCH_TARGETS   += bench-protocol bench-protocol-live
 PY_TEST_PREREQS += proto-echo proto-robot

@@ -31,3 +31,17 @@ def test_windowed_upload_beats_mission_protocol_on_a_latent_link():
     assert 0.6 < w["efficiency"] < 40 / 52
     c = bench.run_windowed(bench.LINKS["can"], "can", 60, 64)
     assert 0.3 < c["efficiency"] < 40 / (5 * 16 + 12)
+
+
+def test_live_upload_to_sitl_beats_mission_protocol_over_the_same_latency():
+    """The wall-clock version (mecanum.link.bench_live): SITL accepts the windowed upload (its
+    CRC over the trajectory matched) and the mission protocol's far end got every byte, both
+    through proxies that delay each frame by 10 ms."""
+    from mecanum.link import bench_live
+
+    w = bench_live.upload_windowed(40, 0.010)
+    m = bench_live.upload_mission(40, 0.010)
+    assert w["records"] == 41 and m["items"] == 82
+    # every mission item costs a round trip (>= 20 ms): 82 of them
+    assert m["time_s"] >= 82 * 0.020
+    assert w["time_s"] * 5 < m["time_s"]

@@ -214,25 +214,37 @@ def run_windowed(link: LinkModel, transport: str, n_segments: int, window: int) 
 
 # ---- mission protocol baseline ------------------------------------------------------------------
 
+MISSION_ITEM_BYTES = 28  # seven 4-byte fields of MISSION_ITEM_INT carry data
+
+
+def mission_blob(recs: list[dict[str, int]]) -> bytes:
+    """The records' wire bytes, padded to whole MISSION_ITEM_INT items (two per record)."""
+    blob = b"".join(struct.pack("<I9i", *[r[f] for f in RECORD_FIELDS]) for r in recs)
+    return blob + b"\x5a" * (2 * len(recs) * MISSION_ITEM_BYTES - len(blob))
+
+
+def mission_item(mod, host_mav, blob: bytes, seq: int) -> bytes:
+    """MISSION_ITEM_INT number seq carrying bytes [28 seq, 28 seq + 28) of blob, encoded."""
+    chunk = blob[seq * MISSION_ITEM_BYTES:(seq + 1) * MISSION_ITEM_BYTES]
+    p = struct.unpack("<4fii f", chunk)
+    msg = mod.MAVLink_mission_item_int_message(1, 1, seq, 0, 16, 0, 1, p[0], p[1], p[2], p[3],
+                                               p[4], p[5], p[6], 0)
+    return bytes(msg.pack(host_mav))
+
+
 def run_mission(link: LinkModel, n_segments: int) -> dict:
     mav = MavlinkCodec(255, 190)
     mod = mav._mod
     host_mav = mod.MAVLink(None, srcSystem=255, srcComponent=190)
     robot_mav = mod.MAVLink(None, srcSystem=1, srcComponent=1)
     recs = line_records(n_segments)
-    blob = b"".join(struct.pack("<I9i", *[r[f] for f in RECORD_FIELDS]) for r in recs)
-    item_bytes = 28
+    blob = mission_blob(recs)
     n_items = 2 * len(recs)
-    blob += b"\x5a" * (n_items * item_bytes - len(blob))
     sim = Sim(link)
     bpb = link.bits_per_byte
 
     def item(seq: int) -> bytes:
-        chunk = blob[seq * item_bytes:(seq + 1) * item_bytes]
-        p = struct.unpack("<4fii f", chunk)
-        msg = mod.MAVLink_mission_item_int_message(1, 1, seq, 0, 16, 0, 1, p[0], p[1], p[2], p[3],
-                                                   p[4], p[5], p[6], 0)
-        return bytes(msg.pack(host_mav))
+        return mission_item(mod, host_mav, blob, seq)
 
     def send(direction, msg_bytes):
         sim.send(direction, msg_bytes, len(msg_bytes) * bpb)
