@@ -63,6 +63,7 @@ setup: $(STAMPS)/apt $(STAMPS)/venv
 -include firmware/bench/bench.mk
 -include tests/tests.mk
 -include firmware/transport/transport.mk
+-include tests/fault/fault.mk
 -include firmware/boards/sitl/sitl.mk
 -include firmware/boards/stm32f4/board.mk
 -include tests/fuzz/fuzz.mk

@@ -114,3 +114,19 @@ def test_identity_check():
     assert "unknown error code" in definitions.describe_error(999)
     with pytest.raises(LinkError):
         definitions.describe_error("x")  # type: ignore[arg-type]
+
+
+def test_a_damaged_frame_does_not_poison_the_frames_after_it():
+    """After a frame with a damaged start byte, length or checksum, or with bytes beyond one
+    frame, the next good frames decode (the codec starts a fresh parser after an error)."""
+    from mecanum.link.mavlink import MavlinkCodec
+
+    tx, rx = MavlinkCodec(1, 1), MavlinkCodec(255, 190)
+    good = tx.encode("MEC_COMMAND", {"target_system": 1, "target_component": 1, "command": 1, "traj_id": 0})
+    damaged = [bytes([good[0] ^ 1]) + good[1:], good[:1] + bytes([good[1] ^ 0x40]) + good[2:],
+               good[:-1] + bytes([good[-1] ^ 0xFF]), good + good[:5], good[:7]]
+    for bad in damaged:
+        with pytest.raises(DecodeError):
+            rx.decode(bad)
+        for _ in range(3):
+            assert rx.decode(good)[0] == "MEC_COMMAND"

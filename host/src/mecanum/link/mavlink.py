@@ -176,15 +176,28 @@ class MavlinkCodec:
         try:
             msgs = self._rx.parse_buffer(bytes(data))
         except self._mod.MAVError as exc:
+            self._reset_rx()
             raise DecodeError(f"bad MAVLink frame: {exc}") from None
-        if not msgs or len(msgs) != 1:
-            raise DecodeError(f"expected one MAVLink frame in {len(data)} bytes, got {len(msgs or [])}")
+        left = self._rx.buf_len()
+        if not msgs or len(msgs) != 1 or left:
+            self._reset_rx()
+            raise DecodeError(f"expected one MAVLink frame in {len(data)} bytes, got {len(msgs or [])}"
+                              + (f" and {left} bytes more" if left else ""))
         m = msgs[0]
         if m.get_type() == "BAD_DATA":
+            self._reset_rx()
             raise DecodeError(f"bad MAVLink frame: {getattr(m, 'reason', 'unknown reason')}")
         d = m.to_dict()
         d.pop("mavpackettype", None)
         return m.get_type(), d
+
+    def _reset_rx(self) -> None:
+        """A fresh parser after a bad frame: pymavlink's keeps what it has buffered (a damaged
+        start byte or length leaves it waiting for bytes that never come), and every good frame
+        after it would fail too. The signing state (key, clock, replay streams) is kept."""
+        signing = self._rx.signing
+        self._rx = self._mod.MAVLink(None)
+        self._rx.signing = signing
 
     def header(self, data: bytes) -> tuple[int, int, int]:
         """(seq, system id, component id) of the frame, after decode."""

@@ -392,7 +392,7 @@ def _session(robot: _Robot, clock: list[float], i: int, rng: random.Random, docu
     traj_id = 1 + i % 65535
     host = HostUpload(traj_id, recs, window=rng.choice([8, 16, 32, 64]))
     hc = MavlinkCodec(255, 190)
-    rc = [MavlinkCodec(1, 1)]
+    rc = MavlinkCodec(1, 1)
     can = CanCodec(1)
     latency, reply_timeout = 0.005, 0.3
     events: list[tuple[float, int, str, bytes]] = []
@@ -456,13 +456,9 @@ def _session(robot: _Robot, clock: list[float], i: int, rng: random.Random, docu
                 emit(host.on_message(name, fields))
         else:
             try:
-                name, fields = rc[0].decode(fr)
+                name, fields = rc.decode(fr)
             except ValueError:
-                # A damaged frame: dropped. MavlinkCodec's parser keeps state across frames, and
-                # after a damaged start byte or length it refuses the good frames that follow, so
-                # a fresh one takes the next frame (as a stream parser resynchronises).
-                rc[0] = MavlinkCodec(1, 1)
-                return
+                return  # a damaged frame: dropped (the codec resynchronises on the next one)
             emit(host.on_message(name, fields))
 
     emit(host.start())
