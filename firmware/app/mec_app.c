@@ -867,3 +867,24 @@ mec_status_t mec_app_init(mec_app_t *app, const mec_robot_params_t *params, cons
     app->mode = MEC_APP_DISARMED;
     return MEC_OK;
 }
+
+void mec_app_stored_values(const mec_app_t *app, int32_t vals[MEC_APP_STORED_VALUES])
+{
+    uint32_t i;
+    for (i = 0u; i < (uint32_t)MEC_PARAM_COUNT; ++i) {
+        if (mec_param_get(&app->ctl.params, i, &vals[i]) != MEC_OK) {
+            vals[i] = 0;
+        }
+    }
+    for (i = 0u; i < (uint32_t)MEC_APP_PARAM_COUNT; ++i) {
+        vals[MEC_PARAM_COUNT + i] = app->param[i];
+    }
+}
+
+void mec_app_apply_stored(mec_app_t *app, const int32_t vals[MEC_APP_STORED_VALUES])
+{
+    uint32_t i;
+    for (i = 0u; i < (uint32_t)MEC_APP_PARAM_COUNT; ++i) {
+        (void)mec_app_param_set(app, i, vals[MEC_PARAM_COUNT + i]);
+    }
+}

@@ -61,6 +61,7 @@
 
 #include <stdint.h>
 
+#include "mecanum/mec_params.h"
 #include "mecanum/mec_control.h"
 #include "mecanum/mec_upload.h"
 
@@ -272,6 +273,17 @@ mec_status_t mec_app_param_find(const char *name, uint32_t *index);
  * running motion must not change under it. Returns MEC_OK or the codes of mec_control_set_params.
  */
 mec_status_t mec_app_set_robot_params(mec_app_t *app, const mec_robot_params_t *params);
+
+/*
+ * What the parameter storage keeps (firmware/storage/: one record of values by index), the
+ * same on every board: the robot's parameters (mec_params.h indices), then the application's.
+ * stored_values fills vals[0 .. MEC_APP_STORED_VALUES) from the running values; apply_stored
+ * sets the application's parameters from such a record (a value the table refuses keeps the
+ * current one; the robot's part is loaded with mec_storage_load_params, before mec_app_init).
+ */
+enum { MEC_APP_STORED_VALUES = (int)MEC_PARAM_COUNT + (int)MEC_APP_PARAM_COUNT };
+void mec_app_stored_values(const mec_app_t *app, int32_t vals[MEC_APP_STORED_VALUES]);
+void mec_app_apply_stored(mec_app_t *app, const int32_t vals[MEC_APP_STORED_VALUES]);
 
 #ifdef __cplusplus
 }

@@ -69,7 +69,7 @@ enum {
     UPLOAD_CAP = 2049,
     UPLOAD_WORDS = (UPLOAD_CAP + 31) / 32,
     POLL_UNPACED = 10,
-    STORED_VALUES = (int)MEC_PARAM_COUNT + (int)MEC_APP_PARAM_COUNT,
+    STORED_VALUES = (int)MEC_APP_STORED_VALUES,
     MAX_FAULTS = 16
 };
 
@@ -362,20 +362,6 @@ static void apply_faults(double sim_s, double run_start_s)
     }
 }
 
-/* The values the storage keeps: the robot's parameters by index, then the application's. */
-static void stored_values(const mec_app_t *app, int32_t vals[STORED_VALUES])
-{
-    uint32_t i;
-    for (i = 0u; i < (uint32_t)MEC_PARAM_COUNT; ++i) {
-        if (mec_param_get(&app->ctl.params, i, &vals[i]) != MEC_OK) {
-            vals[i] = 0;
-        }
-    }
-    for (i = 0u; i < (uint32_t)MEC_APP_PARAM_COUNT; ++i) {
-        vals[MEC_PARAM_COUNT + i] = app->param[i];
-    }
-}
-
 static const char *storage_word(mec_status_t st)
 {
     switch (st) {
@@ -658,15 +644,12 @@ int main(int argc, char **argv)
         /* The application's values follow the robot's in the same record. */
         int32_t defaults[STORED_VALUES];
         int32_t vals[STORED_VALUES];
-        stored_values(&g_app, defaults);
+        mec_app_stored_values(&g_app, defaults);
         if (mec_storage_load(vals, defaults, (uint32_t)STORED_VALUES, NULL) == MEC_OK) {
-            for (i = 0; i < (int)MEC_APP_PARAM_COUNT; ++i) {
-                /* A stored value the table refuses keeps the default. */
-                (void)mec_app_param_set(&g_app, (uint32_t)i, vals[MEC_PARAM_COUNT + i]);
-            }
+            mec_app_apply_stored(&g_app, vals); /* a value the table refuses keeps the default */
         }
     }
-    stored_values(&g_app, saved);
+    mec_app_stored_values(&g_app, saved);
     id.version_major = (uint8_t)MEC_FW_VERSION_MAJOR;
     id.version_minor = (uint8_t)MEC_FW_VERSION_MINOR;
     id.version_patch = (uint8_t)MEC_FW_VERSION_PATCH;
@@ -743,7 +726,7 @@ int main(int argc, char **argv)
             /* Parameters are saved at rest with the motors off (an erase stalls the robot's CPU),
              * whenever they differ from the stored ones. A failed save is not retried until the
              * parameters change again. */
-            stored_values(&g_app, now_vals);
+            mec_app_stored_values(&g_app, now_vals);
             if (memcmp(now_vals, saved, sizeof saved) != 0) {
                 const mec_status_t sst = mec_storage_save(now_vals, (uint32_t)STORED_VALUES);
                 if (sst != MEC_OK) {

@@ -44,6 +44,10 @@ B4_OPT_CORE ?= -O2
 B4_OPT ?= -Os
 B4_CFLAGS = $(FW_WARN) $(B4_CPU) $(B4_OPT) $(B4_OPT_COMMON) $(B4_DEFS) $(B4_INC)
 B4_CFLAGS_CORE = $(FW_WARN) $(B4_CPU) $(B4_OPT_CORE) $(B4_OPT_COMMON) $(B4_DEFS) $(B4_INC)
+# Core files that only run when parameters change or a trajectory arrives (geometry, its wide
+# arithmetic, the parameter table, the upload session), never in the tick: built for size like
+# the rest. Integer code without undefined behaviour gives the same results at any -O level.
+B4_CORE_SETUP_SRCS := $(addprefix $(ROOT)/firmware/core/src/,mec_geometry.c mec_geom_wide.c mec_params.c mec_upload.c)
 B4_CFLAGS_STARTUP = $(filter-out -pedantic,$(FW_WARN)) $(B4_CPU) $(B4_OPT) $(B4_OPT_COMMON) -fno-tree-loop-distribute-patterns \
                      $(B4_DEFS) $(B4_INC)
 
@@ -75,7 +79,7 @@ B4_DEPS := $(B4_CRCS) $(TR_GEN)/mavlink/.stamp $(TR_GEN)/mec_protocol_hash.h $(T
 define B4_OBJ_RULE
 $(call b4_obj,$(1)): $(1) $(B4_DEPS)
 	@mkdir -p $$(@D)
-	$(B4_CC) $(if $(filter $(1),$(FW_SRCS)),$(B4_CFLAGS_CORE),$(B4_CFLAGS)) -c $$< -o $$@
+	$(B4_CC) $(if $(filter $(1),$(filter-out $(B4_CORE_SETUP_SRCS),$(FW_SRCS))),$(B4_CFLAGS_CORE),$(B4_CFLAGS)) -c $$< -o $$@
 endef
 $(foreach s,$(B4_COMMON_SRCS),$(eval $(call B4_OBJ_RULE,$(s))))
 

@@ -60,6 +60,8 @@ static uint16_t plant_drive_len;
 
 static volatile int32_t boot_board_status;
 static volatile int32_t boot_storage_status;
+static volatile int32_t last_save_status;     /* of the latest parameter save (MEC_OK before one) */
+static int32_t stored[MEC_APP_STORED_VALUES]; /* what the newest storage record holds */
 static volatile int32_t boot_app_status;
 
 static void tick_isr(void *ctx)
@@ -202,6 +204,15 @@ __attribute__((noinline)) static int32_t boot(void)
     if (st != MEC_OK) {
         return st;
     }
+    if (boot_storage_status == MEC_OK) {
+        /* the application's values follow the robot's in the same record (mec_app.h) */
+        int32_t defaults[MEC_APP_STORED_VALUES];
+        mec_app_stored_values(&app, defaults);
+        if (mec_storage_load(stored, defaults, (uint32_t)MEC_APP_STORED_VALUES, NULL) == MEC_OK) {
+            mec_app_apply_stored(&app, stored);
+        }
+    }
+    mec_app_stored_values(&app, stored);
     mec_link_identity_t id;
     id.version_major = (uint8_t)MEC_FW_VERSION_MAJOR;
     id.version_minor = (uint8_t)MEC_FW_VERSION_MINOR;
@@ -219,6 +230,21 @@ __attribute__((noinline)) static int32_t boot(void)
     can.identity = id;
     can.node_id = mec_board.can_node_id;
     return st;
+}
+
+/* Parameters changed over the link are saved at rest, motors off (an erase stalls the CPU for
+ * up to a sector erase time, which the watchdog allows), as SITL does with its emulated flash;
+ * a failed save is not retried until the parameters change again. The storage keeps the
+ * previous record until the new one is complete (mec_storage.h). */
+static void save_changed_params(void)
+{
+    int32_t now_vals[MEC_APP_STORED_VALUES];
+    mec_app_stored_values(&app, now_vals);
+    if (memcmp(now_vals, stored, sizeof stored) != 0) {
+        mec_hal_watchdog_kick();
+        last_save_status = mec_storage_save(now_vals, (uint32_t)MEC_APP_STORED_VALUES);
+        memcpy(stored, now_vals, sizeof stored);
+    }
 }
 
 /* Plant link boards (QEMU) sleep until the next interrupt (a received byte, the tick) when
@@ -274,6 +300,9 @@ int main(void)
             ticks_done += pending;
             ticks_missed = ticks_missed + (pending - 1u);
             run_tick();
+        }
+        if (boot_app_status == MEC_OK && app.mode == MEC_APP_DISARMED) {
+            save_changed_params();
         }
         if (mec_board.plant_link != 0u && n == 0) {
             idle_plant_link();
