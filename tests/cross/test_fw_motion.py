@@ -218,18 +218,31 @@ def test_random_geometry_feedforward_is_the_model_optimum(params, seed):
     nus[10:15] *= 1e-3
     accs[:15] *= 1e-3
     n = model_null_in_core_sign(fx)
+    # The two-stage path rounds each torque to Q20 before the motor law divides it by C_u: on a
+    # drive with a small C_u (a few mN m per volt) that rounding alone is a fraction of a mV, so
+    # its bound adds half a torque unit over C_u to the 1 mV. The tick uses the fused pass
+    # whenever the geometry has one (ffv_fused), with no intermediate torque: 1 mV flat.
+    two_stage_tol_v = TOL_VOLT_V + 0.5 * 2.0**-LIB.MEC_FRAC_TORQUE_FF / fx.robot.cu_n_m_per_v
+    fused = fx.geom.ffv_fused != 0
     checked = 0
     for nu, acc in zip(nus, accs):
-        dnu, dacc, torque, _rate, volt = core_voltages(fx, nu, acc)
+        dnu, dacc, torque, rate, volt = core_voltages(fx, nu, acc)
         m_t, m_u = model_feedforward(fx.robot, dnu, dacc)
         if np.max(np.abs(m_u)) > fx.robot.supply_voltage_limit_v:
             continue
         checked += 1
-        assert np.max(np.abs(volt - m_u)) <= TOL_VOLT_V
+        assert np.max(np.abs(volt - m_u)) <= two_stage_tol_v
+        if fused:
+            vf = FFI.new("int32_t[4]")
+            LIB.mec_alloc_ff_voltages(fx.geom, encode_vel(nu), encode_acc(acc),
+                                      FFI.new("int32_t[4]", [int(round(r * 2**16)) for r in rate]), vf)
+            assert np.max(np.abs(np.array(list(vf), float) / 2**16 - m_u)) <= TOL_VOLT_V
         # Optimality: no null-space step lowers the energy, i.e. the torques carry no
         # component along n beyond rounding.
         assert abs(torque @ n) <= 4 * 2.0**-LIB.MEC_FRAC_TORQUE_FF + 1e-6 * np.abs(torque).sum()
-    assert checked > 0
+    # a drive too weak for even the gentle states (every one above the supply) has nothing to
+    # compare: that example is discarded, not passed
+    assume(checked > 0)
 
 
 # ---- supply saturation ---------------------------------------------------------------------
