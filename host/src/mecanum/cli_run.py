@@ -79,7 +79,8 @@ def summary_lines(s: dict) -> list[str]:
     return [
         f"run: {s.get('trajectory')} ({s.get('duration_s', 0):.2f} s of {s.get('trajectory_duration_s', 0):.2f} s), "
         f"outcome {s.get('outcome')}",
-        f"tracking error: RMS {mm(s.get('tracking_error_rms_m'))}, max {mm(s.get('tracking_error_max_m'))} "
+        f"tracking error (reference - odometry, reported by the robot in whole mm): RMS "
+        f"{mm(s.get('tracking_error_rms_m'))}, max {mm(s.get('tracking_error_max_m'))} "
         f"over {s.get('tracking_samples')} samples",
         f"energy proxy sum U^2 dt: {s.get('sum_u2_dt_v2s', 0):.4g} V^2 s, peak voltage {s.get('peak_voltage_v', 0):.2f} V",
         f"events: {s.get('saturation_events')} saturation, {s.get('slip_events')} slip; "
