@@ -6,6 +6,7 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "mec_app_wire.h"
 #include "mecanum/mec_fix.h"
 #include "mecanum_can.h"
 
@@ -17,22 +18,6 @@ typedef char mec_app_can_check[((int)MEC_APP_CMD_ARM == (int)MECANUM_CAN_MEC_COM
                                 (int)MEC_APP_EVENT_REFUSED == (int)MECANUM_CAN_MEC_EVENT_KIND_MEC_EVENT_KIND_REFUSED_CHOICE)
                                    ? 1
                                    : -1];
-
-static uint16_t magnitude(mec_status_t st)
-{
-    return (st < 0 && st > -65536) ? (uint16_t)(-st) : (uint16_t)0u;
-}
-
-static int16_t sat16(int64_t v)
-{
-    return (int16_t)(v > 32767 ? 32767 : (v < -32768 ? -32768 : v));
-}
-
-/* round(v * 1000 / 2^frac): a Q value in milli-units (as mec_app_mav.c). */
-static int64_t milli(int64_t v, uint32_t frac)
-{
-    return mec_rshr_s64(v * 1000, frac);
-}
 
 /* Sends a packed frame of base identifier frame_id; a pack failure (cannot happen with the
  * generated sizes) sends nothing. */
@@ -64,7 +49,7 @@ static void send_refused(mec_app_can_t *c, uint32_t frame_id, mec_status_t st)
 {
     mec_app_event_t e;
     e.value = (int32_t)frame_id;
-    e.error = magnitude(st);
+    e.error = mec_wire_error(st);
     e.kind = (uint8_t)MEC_APP_EVENT_REFUSED;
     e.flag = 0u;
     c->refused++;
@@ -77,7 +62,7 @@ static void send_param_value(mec_app_can_t *c, uint16_t index, int32_t value, me
     uint8_t d[8];
     m.value = value;
     m.index = index;
-    m.error = magnitude(st);
+    m.error = mec_wire_error(st);
     emit(c, MECANUM_CAN_MEC_PARAM_VALUE_FRAME_ID, d, mecanum_can_mec_param_value_pack(d, &m, sizeof d));
 }
 
@@ -190,7 +175,7 @@ void mec_app_can_receive(mec_app_can_t *c, const mec_can_frame_t *in)
             return;
         }
         st = mec_app_command(c->app, (int32_t)m.command, m.traj_id);
-        a.error = magnitude(st);
+        a.error = mec_wire_error(st);
         a.command = m.command;
         a.mode = (uint8_t)c->app->mode;
         emit(c, MECANUM_CAN_MEC_COMMAND_ACK_FRAME_ID, d, mecanum_can_mec_command_ack_pack(d, &a, sizeof d));
@@ -241,13 +226,13 @@ static void send_pose(mec_app_can_t *c)
     const int32_t psi = mec_bangle_to_rad_q29(mec_pose_heading(&o->pose));
     int32_t vel_q24[MEC_DOF];
     mec_odom_velocity(o, vel_q24);
-    p.x_mm = mec_sat_s32(milli(o->pose.x_q32_m, 32u));
-    p.y_mm = mec_sat_s32(milli(o->pose.y_q32_m, 32u));
+    p.x_mm = mec_sat_s32(mec_wire_milli(o->pose.x_q32_m, 32u));
+    p.y_mm = mec_sat_s32(mec_wire_milli(o->pose.y_q32_m, 32u));
     emit(c, MECANUM_CAN_MEC_POSE_FRAME_ID, d, mecanum_can_mec_pose_pack(d, &p, sizeof d));
-    h.psi_mrad = sat16(milli(psi, 29u));
-    h.vx_mm_s = sat16(milli(vel_q24[0], 24u));
-    h.vy_mm_s = sat16(milli(vel_q24[1], 24u));
-    h.omega_mrad_s = sat16(milli(vel_q24[2], 24u));
+    h.psi_mrad = mec_wire_sat16(mec_wire_milli(psi, 29u));
+    h.vx_mm_s = mec_wire_sat16(mec_wire_milli(vel_q24[0], 24u));
+    h.vy_mm_s = mec_wire_sat16(mec_wire_milli(vel_q24[1], 24u));
+    h.omega_mrad_s = mec_wire_sat16(mec_wire_milli(vel_q24[2], 24u));
     emit(c, MECANUM_CAN_MEC_HEADING_VEL_FRAME_ID, d, mecanum_can_mec_heading_vel_pack(d, &h, sizeof d));
 }
 
@@ -259,8 +244,8 @@ static void send_wheels(mec_app_can_t *c)
     struct mecanum_can_mec_slip_t s;
     for (i = 0u; i < (uint32_t)MEC_WHEELS; ++i) {
         struct mecanum_can_mec_wheel_state_t w;
-        w.rate_mrad_s = mec_sat_s32(milli(a->out.rate_meas_q16[i], 16u));
-        w.voltage_mv = sat16(milli(a->out.volt_q16[i], 16u));
+        w.rate_mrad_s = mec_sat_s32(mec_wire_milli(a->out.rate_meas_q16[i], 16u));
+        w.voltage_mv = mec_wire_sat16(mec_wire_milli(a->out.volt_q16[i], 16u));
         w.wheel = (uint8_t)(i + 1u);
         emit(c, MECANUM_CAN_MEC_WHEEL_STATE_FRAME_ID, d, mecanum_can_mec_wheel_state_pack(d, &w, sizeof d));
     }
@@ -270,7 +255,7 @@ static void send_wheels(mec_app_can_t *c)
         w.wheel = (uint8_t)(i + 1u);
         emit(c, MECANUM_CAN_MEC_WHEEL_COUNT_FRAME_ID, d, mecanum_can_mec_wheel_count_pack(d, &w, sizeof d));
     }
-    s.residual_mrad_s = mec_sat_s32(milli(a->out.slip_q16_rad_s, 16u));
+    s.residual_mrad_s = mec_sat_s32(mec_wire_milli(a->out.slip_q16_rad_s, 16u));
     emit(c, MECANUM_CAN_MEC_SLIP_FRAME_ID, d, mecanum_can_mec_slip_pack(d, &s, sizeof d));
 }
 
@@ -287,9 +272,9 @@ static void send_traj(mec_app_can_t *c)
     p.traj_id = running != 0u ? a->active_id : (uint16_t)0u;
     p.segment_index = seg;
     emit(c, MECANUM_CAN_MEC_TRAJ_PROGRESS_FRAME_ID, d, mecanum_can_mec_traj_progress_pack(d, &p, sizeof d));
-    e.ex_mm = sat16(a->track_err_mm[0]);
-    e.ey_mm = sat16(a->track_err_mm[1]);
-    e.epsi_mrad = sat16(a->track_err_mrad);
+    e.ex_mm = mec_wire_sat16(a->track_err_mm[0]);
+    e.ey_mm = mec_wire_sat16(a->track_err_mm[1]);
+    e.epsi_mrad = mec_wire_sat16(a->track_err_mrad);
     emit(c, MECANUM_CAN_MEC_TRACKING_ERROR_FRAME_ID, d, mecanum_can_mec_tracking_error_pack(d, &e, sizeof d));
 }
 

@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "mec_f32.h"
+#include "mec_app_wire.h"
 #include "mecanum/mec_fix.h"
 
 /* The application's enums are the dialect's: checked at compile time, so one cannot drift. */
@@ -34,22 +35,6 @@ typedef char mec_app_check_faults[((int)MEC_APP_FAULT_WATCHDOG == (int)MEC_FAULT
                                       ? 1
                                       : -1];
 
-static uint16_t magnitude(mec_status_t st)
-{
-    return (st < 0 && st > -65536) ? (uint16_t)(-st) : (uint16_t)0u;
-}
-
-static int16_t sat16(int64_t v)
-{
-    return (int16_t)(v > 32767 ? 32767 : (v < -32768 ? -32768 : v));
-}
-
-/* round(v * 1000 / 2^frac): a Q value in milli-units. */
-static int64_t milli(int64_t v, uint32_t frac)
-{
-    return mec_rshr_s64(v * 1000, frac);
-}
-
 static void emit(mec_app_mav_t *m, const mavlink_message_t *msg)
 {
     m->send(m->send_ctx, msg);
@@ -72,7 +57,7 @@ static void send_refused(mec_app_mav_t *m, int32_t value, mec_status_t st)
 {
     mec_app_event_t e;
     e.value = value;
-    e.error = magnitude(st);
+    e.error = mec_wire_error(st);
     e.kind = (uint8_t)MEC_APP_EVENT_REFUSED;
     e.flag = 0u;
     m->refused++;
@@ -108,7 +93,7 @@ static void app_mec_param_value(mec_app_mav_t *m, uint32_t index, mec_status_t s
         (void)mec_app_param_get(m->app, index - (uint32_t)MEC_PARAM_COUNT, &value);
     }
     (void)mavlink_msg_mec_param_value_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out, value,
-                                                (uint16_t)index, magnitude(st));
+                                                (uint16_t)index, mec_wire_error(st));
     emit(m, &out);
 }
 
@@ -353,7 +338,7 @@ static int robot_param_while_moving(mec_app_mav_t *m, const mavlink_message_t *i
         }
         (void)mec_param_get(&m->app->ctl.params, p.index, &value);
         (void)mavlink_msg_mec_param_value_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out, value,
-                                                    p.index, magnitude(MEC_ERR_STATE));
+                                                    p.index, mec_wire_error(MEC_ERR_STATE));
         emit(m, &out);
         return 1;
     }
@@ -434,7 +419,7 @@ void mec_app_mav_receive(mec_app_mav_t *m, const mavlink_message_t *in)
         }
         st = mec_app_command(m->app, (int32_t)c.command, c.traj_id);
         (void)mavlink_msg_mec_command_ack_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
-                                                    c.command, magnitude(st), (uint8_t)m->app->mode);
+                                                    c.command, mec_wire_error(st), (uint8_t)m->app->mode);
         emit(m, &out);
         return;
     }
@@ -500,12 +485,12 @@ static void send_pose(mec_app_mav_t *m)
     int32_t vel_q24[MEC_DOF];
     mec_odom_velocity(o, vel_q24);
     (void)mavlink_msg_mec_pose_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
-                                         mec_sat_s32(milli(o->pose.x_q32_m, 32u)),
-                                         mec_sat_s32(milli(o->pose.y_q32_m, 32u)));
+                                         mec_sat_s32(mec_wire_milli(o->pose.x_q32_m, 32u)),
+                                         mec_sat_s32(mec_wire_milli(o->pose.y_q32_m, 32u)));
     emit(m, &out);
     (void)mavlink_msg_mec_heading_vel_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
-                                                sat16(milli(psi, 29u)), sat16(milli(vel_q24[0], 24u)),
-                                                sat16(milli(vel_q24[1], 24u)), sat16(milli(vel_q24[2], 24u)));
+                                                mec_wire_sat16(mec_wire_milli(psi, 29u)), mec_wire_sat16(mec_wire_milli(vel_q24[0], 24u)),
+                                                mec_wire_sat16(mec_wire_milli(vel_q24[1], 24u)), mec_wire_sat16(mec_wire_milli(vel_q24[2], 24u)));
     emit(m, &out);
 }
 
@@ -516,8 +501,8 @@ static void send_wheels(mec_app_mav_t *m)
     uint32_t i;
     for (i = 0u; i < (uint32_t)MEC_WHEELS; ++i) {
         (void)mavlink_msg_mec_wheel_state_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
-                                                    mec_sat_s32(milli(a->out.rate_meas_q16[i], 16u)),
-                                                    sat16(milli(a->out.volt_q16[i], 16u)), (uint8_t)(i + 1u));
+                                                    mec_sat_s32(mec_wire_milli(a->out.rate_meas_q16[i], 16u)),
+                                                    mec_wire_sat16(mec_wire_milli(a->out.volt_q16[i], 16u)), (uint8_t)(i + 1u));
         emit(m, &out);
     }
     for (i = 0u; i < (uint32_t)MEC_WHEELS; ++i) {
@@ -526,7 +511,7 @@ static void send_wheels(mec_app_mav_t *m)
         emit(m, &out);
     }
     (void)mavlink_msg_mec_slip_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
-                                         mec_sat_s32(milli(a->out.slip_q16_rad_s, 16u)));
+                                         mec_sat_s32(mec_wire_milli(a->out.slip_q16_rad_s, 16u)));
     emit(m, &out);
 }
 
@@ -542,8 +527,8 @@ static void send_traj(mec_app_mav_t *m)
                                                   running != 0u ? a->active_id : (uint16_t)0u, seg);
     emit(m, &out);
     (void)mavlink_msg_mec_tracking_error_pack_chan(m->link.system_id, m->link.component_id, m->link.chan, &out,
-                                                   sat16(a->track_err_mm[0]), sat16(a->track_err_mm[1]),
-                                                   sat16(a->track_err_mrad));
+                                                   mec_wire_sat16(a->track_err_mm[0]), mec_wire_sat16(a->track_err_mm[1]),
+                                                   mec_wire_sat16(a->track_err_mrad));
     emit(m, &out);
 }
 

@@ -73,6 +73,11 @@ int plant_init(plant_t *p, const plant_config_t *cfg)
     if (cfg->traction_n > 0.0 && !(cfg->J_w33_kg_m2 > 0.0)) {
         return PLANT_ERR_MASS;
     }
+    if (cfg->trailer_enable != 0u &&
+        (!(isfinite(cfg->trailer_length_m) && cfg->trailer_length_m > 0.0) || !isfinite(cfg->hitch_x_m) ||
+         !isfinite(cfg->hitch_y_m))) {
+        return PLANT_ERR_TRAILER;
+    }
     n.m_kg = cfg->m_G_kg + 4.0 * cfg->m_w_kg;
     n.Iz = cfg->J_Gzz_kg_m2 + 4.0 * cfg->J_w22_kg_m2;
     for (i = 0; i < PLANT_WHEELS; ++i) {
@@ -146,6 +151,71 @@ int plant_set_state(plant_t *p, const double pose[3], const double nu[3], const 
         p->state[6 + i] = phi != NULL ? phi[i] : 0.0;
         p->state[10 + i] = p->K[i][0] * p->state[3] + p->K[i][1] * p->state[4] + p->K[i][2] * p->state[5];
         p->slipping[i] = 0;
+    }
+    if (p->cfg.trailer_enable != 0u) {
+        p->trailer_theta_rad = p->state[2];
+    }
+    return PLANT_OK;
+}
+
+/* ---- trailer ------------------------------------------------------------------------------ */
+
+static double trailer_rate(const plant_t *p, const double y[PLANT_STATES], double theta)
+{
+    const double rel = theta - y[2];
+    const double w = y[5];
+    const double vhx = y[3] - w * p->cfg.hitch_y_m;
+    const double vhy = y[4] + w * p->cfg.hitch_x_m;
+    return (-sin(rel) * vhx + cos(rel) * vhy) / p->cfg.trailer_length_m;
+}
+
+int plant_trailer_rate(const plant_t *p, const double y[PLANT_STATES], double theta_rad, double *rate_rad_s)
+{
+    if (p == NULL || y == NULL || rate_rad_s == NULL) {
+        return PLANT_ERR_NULL;
+    }
+    if (p->cfg.trailer_enable == 0u) {
+        return PLANT_ERR_TRAILER;
+    }
+    *rate_rad_s = trailer_rate(p, y, theta_rad);
+    return PLANT_OK;
+}
+
+int plant_set_trailer(plant_t *p, double theta_rad)
+{
+    if (p == NULL) {
+        return PLANT_ERR_NULL;
+    }
+    if (p->cfg.trailer_enable == 0u || !isfinite(theta_rad)) {
+        return PLANT_ERR_TRAILER;
+    }
+    p->trailer_theta_rad = theta_rad;
+    return PLANT_OK;
+}
+
+int plant_trailer_state(const plant_t *p, double *theta_rad, double *hitch_angle_rad, double centre_xy_m[2])
+{
+    const double pi = 3.14159265358979323846;
+    if (p == NULL) {
+        return PLANT_ERR_NULL;
+    }
+    if (p->cfg.trailer_enable == 0u) {
+        return PLANT_ERR_TRAILER;
+    }
+    if (theta_rad != NULL) {
+        *theta_rad = p->trailer_theta_rad;
+    }
+    if (hitch_angle_rad != NULL) {
+        double a = fmod(p->trailer_theta_rad - p->state[2] + pi, 2.0 * pi);
+        *hitch_angle_rad = (a < 0.0 ? a + 2.0 * pi : a) - pi;
+    }
+    if (centre_xy_m != NULL) {
+        const double cp = cos(p->state[2]);
+        const double sp = sin(p->state[2]);
+        const double hx = p->state[0] + cp * p->cfg.hitch_x_m - sp * p->cfg.hitch_y_m;
+        const double hy = p->state[1] + sp * p->cfg.hitch_x_m + cp * p->cfg.hitch_y_m;
+        centre_xy_m[0] = hx - p->cfg.trailer_length_m * cos(p->trailer_theta_rad);
+        centre_xy_m[1] = hy - p->cfg.trailer_length_m * sin(p->trailer_theta_rad);
     }
     return PLANT_OK;
 }
@@ -318,20 +388,39 @@ int plant_step(plant_t *p, const double volt_v[PLANT_WHEELS])
         double k3[PLANT_STATES];
         double k4[PLANT_STATES];
         double t[PLANT_STATES];
+        const int trailer = p->cfg.trailer_enable != 0u;
+        const double th = p->trailer_theta_rad;
+        double kt1 = 0.0;
+        double kt2 = 0.0;
+        double kt3 = 0.0;
+        double kt4 = 0.0;
         int j;
         (void)plant_derivative(p, p->state, u, k1);
+        if (trailer) {
+            kt1 = trailer_rate(p, p->state, th);
+        }
         for (j = 0; j < PLANT_STATES; ++j) {
             t[j] = p->state[j] + 0.5 * h * k1[j];
         }
         (void)plant_derivative(p, t, u, k2);
+        if (trailer) {
+            kt2 = trailer_rate(p, t, th + 0.5 * h * kt1);
+        }
         for (j = 0; j < PLANT_STATES; ++j) {
             t[j] = p->state[j] + 0.5 * h * k2[j];
         }
         (void)plant_derivative(p, t, u, k3);
+        if (trailer) {
+            kt3 = trailer_rate(p, t, th + 0.5 * h * kt2);
+        }
         for (j = 0; j < PLANT_STATES; ++j) {
             t[j] = p->state[j] + h * k3[j];
         }
         (void)plant_derivative(p, t, u, k4);
+        if (trailer) {
+            kt4 = trailer_rate(p, t, th + h * kt3);
+            p->trailer_theta_rad = th + h / 6.0 * (kt1 + 2.0 * kt2 + 2.0 * kt3 + kt4);
+        }
         for (j = 0; j < PLANT_STATES; ++j) {
             p->state[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
         }

@@ -27,6 +27,16 @@
  *    (K nu)_i). Sticking and slipping are decided once per step, at its start. With every wheel
  *    sticking these equations are exactly the constrained dynamics above. traction_n = 0: no
  *    limit (the contact never slips).
+ *  - trailer (trailer_enable != 0; off by default): a passive trailer pulled at a hitch point H
+ *    fixed on the body (hitch_x_m, hitch_y_m in body axes from G), its rod of trailer_length_m
+ *    rigidly along its centre line (the rod-trailer joint fixed at 0), the axle centre T at
+ *    H - l (cos theta, sin theta). Its one state, the heading theta, follows from the axle's
+ *    no-side-slip constraint (-sin theta, cos theta) . v_T = 0:
+ *        theta_dot = (-sin(theta - psi) (v_x - omega h_y) + cos(theta - psi) (v_y + omega h_x)) / l,
+ *    integrated in the same RK4 stages as the robot's state. With the hitch at G this is the
+ *    reference model's scenario 2 (mecanum.model.trailer Scenario.CONVENTIONAL_FIXED, alpha = 0),
+ *    which has no forces: the trailer's forces on the robot are not modelled (the robot moves as
+ *    if it pulled nothing). The hitch angle is theta - psi, 0 with the trailer straight behind.
  *
  * Contract: no allocation, no global state; one plant_t per robot; functions are reentrant on
  * distinct plants. Returns PLANT_OK or a negative PLANT_ERR_* code; a refused call changes
@@ -50,7 +60,9 @@ enum plant_status {
     PLANT_ERR_MOTOR = -4,      /* C_u <= 0, C_v < 0 or supply_v <= 0 */
     PLANT_ERR_ENCODER = -5,    /* counts_per_rev or encoder_gear <= 0, counter_bits not 16/32 */
     PLANT_ERR_STEP = -6,       /* dt_s <= 0 or not finite, substeps 0, noise or traction < 0 */
-    PLANT_ERR_INPUT = -7       /* a voltage is NaN or infinite */
+    PLANT_ERR_INPUT = -7,      /* a voltage is NaN or infinite */
+    PLANT_ERR_TRAILER = -8     /* trailer on with trailer_length_m <= 0 or a hitch offset not
+                                  finite; or a trailer call on a plant without a trailer */
 };
 
 enum { PLANT_WHEELS = 4, PLANT_STATES = 14 };
@@ -76,6 +88,10 @@ typedef struct plant_config {
     double traction_n;              /* largest contact force per wheel, N; 0: no slip */
     double dt_s;                    /* one plant_step */
     uint32_t substeps;              /* RK4 steps per plant_step, >= 1 */
+    uint32_t trailer_enable;        /* 0: no trailer (the fields below unused) */
+    double hitch_x_m;               /* hitch point H relative to G, body axes */
+    double hitch_y_m;
+    double trailer_length_m;        /* l, from H to the trailer's axle centre T, > 0 */
 } plant_config_t;
 
 /* State vector order: x, y, psi, v_x, v_y, omega, phi_1 .. phi_4, phi_dot_1 .. phi_dot_4 (the
@@ -98,12 +114,14 @@ typedef struct plant {
     double torque[PLANT_WHEELS];    /* motor torques at the start of the last step */
     uint64_t rng;
     uint64_t steps;
+    double trailer_theta_rad;       /* trailer heading (world), when the trailer is on */
 } plant_t;
 
 /* Checks *cfg and initialises *p at rest at the origin. Returns PLANT_OK or a PLANT_ERR_* code. */
 int plant_init(plant_t *p, const plant_config_t *cfg);
 
-/* Sets the pose (x, y, psi), body velocity nu and wheel angles (may be NULL: all zero). */
+/* Sets the pose (x, y, psi), body velocity nu and wheel angles (may be NULL: all zero). With a
+ * trailer, also puts it straight behind (theta = psi); plant_set_trailer then sets another. */
 int plant_set_state(plant_t *p, const double pose[3], const double nu[3], const double phi[PLANT_WHEELS]);
 
 /* One step of dt_s with the voltages held (clamped to +-supply_v). PLANT_ERR_INPUT for NaN/inf. */
@@ -118,6 +136,18 @@ void plant_counts(plant_t *p, uint32_t counts[PLANT_WHEELS]);
 
 /* Wheel rates, rad/s: (K nu)_i while wheel i sticks, its own rate while it slips. */
 void plant_wheel_rates(const plant_t *p, double rate_rad_s[PLANT_WHEELS]);
+
+/* Trailer state: heading theta (world, unwrapped as integrated), hitch angle theta - psi wrapped
+ * to [-pi, pi), axle centre T (world). Any output pointer may be NULL. PLANT_ERR_TRAILER without
+ * a trailer. */
+int plant_trailer_state(const plant_t *p, double *theta_rad, double *hitch_angle_rad, double centre_xy_m[2]);
+
+/* Sets the trailer heading theta (world). PLANT_ERR_TRAILER without a trailer or if not finite. */
+int plant_set_trailer(plant_t *p, double theta_rad);
+
+/* theta_dot at robot state y and trailer heading theta_rad, for tests. PLANT_ERR_TRAILER without
+ * a trailer. */
+int plant_trailer_rate(const plant_t *p, const double y[PLANT_STATES], double theta_rad, double *rate_rad_s);
 
 #ifdef __cplusplus
 }

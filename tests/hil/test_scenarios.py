@@ -21,6 +21,7 @@ from mecanum.hil.measures import (electrical_energy_telemetry, model_energies, p
 from mecanum.hil.scenario import enum, run_trajectory, set_param, wait_mode
 
 from hil_support import emergency_stop, teleop
+from mecanum.hil import TargetUnavailable
 
 CMDS = enum("MEC_CMD")
 MODE = enum("MEC_MODE")
@@ -79,9 +80,75 @@ def test_trajectory_tracks_within_the_bound(robot, facts, name):
         assert dev[0] * 1e3 <= pos_mm and dev[1] * 1e3 <= pos_mm and dev[2] * 1e3 <= psi_mrad
 
 
-def test_trailer_pull_is_absent():
-    pytest.skip("trailer pull: the plant (firmware/sim/plant.h) models no trailer, so the scenario is "
-                "absent until it does (the host model has the trailer kinematics, mecanum.model.trailer)")
+TRAILER_ROD_M = 0.5
+
+
+def _trailer_pull():
+    """A straight pull along x, then a turn: the path bends by 45 degrees, the heading with it."""
+    return T.piecewise([T.line((0.0, 0.0, 0.0), (0.4, 0.0, 0.0), 1.5),
+                        T.line((0.4, 0.0, 0.0), (0.7, 0.3, math.pi / 4), 1.5)], "trailer_pull")
+
+
+def test_trailer_pull(target_name, facts):
+    """The plant pulls its passive trailer (firmware/sim/plant.h, hitched at G: the planner's
+    trailer, mecanum.traj.feasibility.trailer_path) along a straight pull then a turn the
+    feasibility check accepts for the hitch limit; the hitch angle stays within that limit, and
+    the plant's trailer heading and axle centre match the model's prediction for the robot's
+    measured path (the plant's recorded pose, interpolated by a cubic spline through its 1 ms
+    samples)."""
+    from mecanum.hil.target import QemuTarget, parse_target
+    from mecanum.sitl import MavClient
+    from mecanum.traj.feasibility import trailer_path
+
+    if not isinstance(parse_target(target_name), QemuTarget):
+        pytest.skip(f"trailer pull: on the {target_name} target the plant is not on the host, so the "
+                    "trailer's state cannot be read (the qemu target runs it)")
+    traj = _trailer_pull()
+    limits = T.Limits(trailer_rod_m=TRAILER_ROD_M)
+    report = T.check(traj, facts.robot, limits)
+    assert report.feasible, report.sentence()
+    seg = T.cut(traj, knot_spacing_s=0.25)
+    assert seg.count <= UPLOAD_SEGMENTS_MAX, seg.count
+    recs = seg.record_dicts()
+    try:
+        target = QemuTarget(trailer_length_m=TRAILER_ROD_M).start()
+    except TargetUnavailable as exc:
+        pytest.skip(str(exc))
+    c = MavClient(target.address)
+    try:
+        run = run_trajectory(c, 9, recs)
+        assert len(run.tracking()) > 0
+    finally:
+        c.close()
+        target.stop()
+    rec = target.record
+    running = np.nonzero(rec["mode"] == MODE["MEC_MODE_RUNNING"])[0]
+    assert len(running) > 0
+    k0 = int(running[0]) - 2              # the robot still at rest (plant_deviation's alignment)
+    n = int(round(traj.duration_s / facts.period_s))
+    rows = np.arange(k0, k0 + n + 1)
+    assert rows[-1] < len(rec["tick"]), "the record ends before the trajectory"
+    hitch = rec["hitch_rad"][rows]
+    limit = limits.hitch_limit_rad
+    # the trailer swung in the turn, and stayed within the hitch limit
+    assert abs(hitch[0]) < 1e-12 and np.abs(hitch).max() > math.radians(10.0)
+    assert np.abs(hitch).max() <= limit
+    t = (rows - k0) * facts.period_s
+    measured = T.from_waypoints(np.column_stack([t, rec["x_m"][rows], rec["y_m"][rows], rec["psi_rad"][rows]]),
+                                mode="spline")
+    theta_model, _ = trailer_path(measured, t, TRAILER_ROD_M)
+    theta = rec["trailer_theta_rad"][rows]
+    centre_model = np.column_stack([rec["x_m"][rows] - TRAILER_ROD_M * np.cos(theta_model),
+                                    rec["y_m"][rows] - TRAILER_ROD_M * np.sin(theta_model)])
+    centre = np.column_stack([rec["trailer_x_m"][rows], rec["trailer_y_m"][rows]])
+    d_theta = np.abs(theta - theta_model).max()
+    d_centre = np.abs(centre - centre_model).max()
+    print(f"qemu trailer pull: largest hitch angle {math.degrees(np.abs(hitch).max()):.1f} deg (limit "
+          f"{math.degrees(limit):.0f} deg); plant vs model on the measured path: heading "
+          f"{d_theta * 1e6:.2f} urad, axle centre {d_centre * 1e6:.2f} um")
+    # the spline's velocity error on a path sampled at 1 ms whose acceleration changes by one
+    # control step each tick is far below this; a wrong constraint or rod gives degrees
+    assert d_theta < 1e-5 and d_centre < 5e-6
 
 
 def test_minimum_energy_allocation_uses_less_energy_than_a_naive_one(robot, facts):

@@ -223,3 +223,127 @@ def test_traction_needs_wheel_inertia(plant):
     cfg = _config(ffi, robot)
     cfg.traction_n = -1.0
     assert lib.plant_init(ffi.new("plant_t *"), cfg) == lib.PLANT_ERR_STEP
+
+
+# ---- trailer ----------------------------------------------------------------------------------
+
+def _trailer_config(ffi, robot, dt_s, length_m, hitch_m=(0.0, 0.0)):
+    c = _config(ffi, robot, dt_s)
+    c.trailer_enable, c.trailer_length_m = 1, length_m
+    c.hitch_x_m, c.hitch_y_m = hitch_m
+    return c
+
+
+def _steady_voltages(robot, nu):
+    """Voltages under which body velocity nu is an equilibrium of M_b nu_dot = K^T M - h(nu):
+    the robot then moves on an exact circle (or line), so both sides see the same robot motion."""
+    K, cu, cv = robot.K, robot.cu_n_m_per_v, robot.cv_n_m_s_per_rad
+    m = robot.m_G_kg + 4 * robot.m_w_kg
+    cx, cy = robot.m_w_kg * np.sum(robot.a_m), robot.m_w_kg * np.sum(robot.b_m)
+    vx, vy, w = nu
+    h = np.array([-m * w * vy - w * w * cx, m * w * vx - w * w * cy, w * (cx * vx + cy * vy)])
+    u, *_ = np.linalg.lstsq(cu * K.T, h + cv * K.T @ K @ nu, rcond=None)
+    return u
+
+
+@pytest.mark.parametrize("nu, hitch0_deg", [((0.4, 0.0, 0.0), 50.0), ((0.3, 0.1, 0.5), -20.0)],
+                         ids=["straight-pull", "turn"])
+def test_trailer_agrees_with_reference_model_over_10_s(plant, nu, hitch0_deg):
+    """Scenario 2 of mecanum.model.trailer (conventional trailer, fixed rod, alpha = 0, rod to G)
+    driven by the robot's wheels 1-3 at the rates of the C plant's (exactly steady) motion: both
+    integrate the same ODE with RK4 at the same step, so pose, trailer heading and trailer centre
+    agree to rounding (1e-9 over 10 s)."""
+    from mecanum.model.trailer import Scenario, Trailer, TrailerSystem
+
+    ffi, lib = plant
+    robot = random_robot(np.random.default_rng(5))
+    dt, length = 1e-2, 0.6
+    nu = np.asarray(nu)
+    volt = _steady_voltages(robot, nu)
+    assert np.all(np.abs(volt) < robot.supply_voltage_limit_v)
+    p = _new(ffi, lib, _trailer_config(ffi, robot, dt, length))
+    psi0, theta0 = 0.3, 0.3 + math.radians(hitch0_deg)
+    assert lib.plant_set_state(p, [0.1, -0.2, psi0], list(nu), ffi.NULL) == lib.PLANT_OK
+    assert lib.plant_set_trailer(p, theta0) == lib.PLANT_OK
+    dy = ffi.new("double[14]")
+    assert lib.plant_derivative(p, p.state, list(volt), dy) == lib.PLANT_OK
+    assert np.max(np.abs(list(dy)[3:6])) < 1e-12      # the motion is an equilibrium
+    n = int(round(10.0 / dt))
+    theta, hitch, centre = ffi.new("double *"), ffi.new("double *"), ffi.new("double[2]")
+    c_rows = []
+    for _ in range(n):
+        assert lib.plant_step(p, list(volt)) == lib.PLANT_OK
+        assert lib.plant_trailer_state(p, theta, hitch, centre) == lib.PLANT_OK
+        c_rows.append([p.state[0], p.state[1], p.state[2], theta[0], centre[0], centre[1]])
+    c_rows = np.array(c_rows)
+
+    system = TrailerSystem(Scenario.CONVENTIONAL_FIXED, Trailer(length, 0.25, 0.08), robot)
+    rates = robot.K @ nu
+    q0 = np.zeros(len(system.coordinates))
+    q0[:4] = (0.1, -0.2, psi0, theta0)
+    traj = system.simulate(q0, {w: (lambda _t, r=rates[w - 1]: r) for w in (1, 2, 3)}, 10.0, dt)
+    ref = np.column_stack([traj.q[1:, :4], traj.trailer_xy_m[1:]])
+    
+    assert np.max(np.abs(c_rows - ref)) < 1e-9
+    # the reference's hitch angle, and a motion that really swings the trailer
+    hitch_ref = traj.hitch_angle_rad()[-1]
+    assert abs(hitch[0] - hitch_ref) < 1e-9
+    assert np.ptp(c_rows[:, 3] - c_rows[:, 2]) > 0.3
+
+
+def test_trailer_changes_nothing_on_the_robot_and_keeps_its_axle_constraint(plant):
+    """No force feedback: the robot's state is bit for bit that of a plant without a trailer.
+    With the hitch off G, the trailer centre's finite-difference velocity stays along the trailer
+    (no side slip) to the central difference's O(h^2) and the rod keeps its length."""
+    ffi, lib = plant
+    robot = random_robot(np.random.default_rng(11))
+    dt, length, hitch = 1e-3, 0.5, (-0.3, 0.05)
+    bare = _new(ffi, lib, _config(ffi, robot, dt))
+    towed = _new(ffi, lib, _trailer_config(ffi, robot, dt, length, hitch))
+    supply = robot.supply_voltage_limit_v
+    centre = ffi.new("double[2]")
+    theta = ffi.new("double *")
+    ts, thetas, robot_states = [], [], []
+    for k in range(3000):
+        t = k * dt
+        u = [supply * 0.8 * math.sin(2 * math.pi * (0.3 + 0.2 * i) * t + i) for i in range(4)]
+        lib.plant_step(bare, u)
+        lib.plant_step(towed, u)
+        assert list(bare.state) == list(towed.state)
+        lib.plant_trailer_state(towed, theta, ffi.NULL, centre)
+        ts.append([centre[0], centre[1]])
+        thetas.append(theta[0])
+        robot_states.append(list(towed.state)[:3])
+    T, th, g = np.array(ts), np.array(thetas), np.array(robot_states)
+    v = (T[2:] - T[:-2]) / (2 * dt)
+    side = -np.sin(th[1:-1]) * v[:, 0] + np.cos(th[1:-1]) * v[:, 1]
+    speed = np.hypot(v[:, 0], v[:, 1])
+    assert speed.max() > 0.1 and np.ptp(th) > 0.1
+
+    assert np.max(np.abs(side)) < 1e-4
+    hx = g[:, 0] + np.cos(g[:, 2]) * hitch[0] - np.sin(g[:, 2]) * hitch[1]
+    hy = g[:, 1] + np.sin(g[:, 2]) * hitch[0] + np.cos(g[:, 2]) * hitch[1]
+    assert np.max(np.abs(np.hypot(hx - T[:, 0], hy - T[:, 1]) - length)) < 1e-12
+
+
+def test_trailer_refusals(plant):
+    ffi, lib = plant
+    robot = random_robot(np.random.default_rng(2))
+    p = ffi.new("plant_t *")
+    for field, value in [("trailer_length_m", 0.0), ("trailer_length_m", -1.0),
+                         ("trailer_length_m", float("nan")), ("hitch_x_m", float("inf")),
+                         ("hitch_y_m", float("nan"))]:
+        cfg = _trailer_config(ffi, robot, 1e-3, 0.5)
+        setattr(cfg, field, value)
+        assert lib.plant_init(p, cfg) == lib.PLANT_ERR_TRAILER, field
+    cfg = _config(ffi, robot)
+    cfg.trailer_length_m = -1.0           # ignored while the trailer is off
+    bare = _new(ffi, lib, cfg)
+    out = ffi.new("double *")
+    assert lib.plant_trailer_state(bare, out, out, ffi.NULL) == lib.PLANT_ERR_TRAILER
+    assert lib.plant_set_trailer(bare, 0.0) == lib.PLANT_ERR_TRAILER
+    assert lib.plant_trailer_rate(bare, bare.state, 0.0, out) == lib.PLANT_ERR_TRAILER
+    towed = _new(ffi, lib, _trailer_config(ffi, robot, 1e-3, 0.5))
+    assert lib.plant_set_trailer(towed, float("nan")) == lib.PLANT_ERR_TRAILER
+    assert lib.plant_set_trailer(ffi.NULL, 0.0) == lib.PLANT_ERR_NULL
+    assert lib.plant_trailer_state(ffi.NULL, out, out, ffi.NULL) == lib.PLANT_ERR_NULL

@@ -50,9 +50,12 @@ class Plant:
 
     ``counts()`` gives the encoder counters of now (what MEC_PLANT_COUNTS carries);
     ``tick(duty_q16, armed)`` holds the drive of MEC_PLANT_DRIVE for one control period.
+    ``trailer_length_m`` (> 0) adds the plant's passive trailer (plant.h: kinematic, no force
+    on the robot) hitched at ``hitch_m`` (body axes from G), straight behind the robot;
+    ``trailer_state()`` reads it.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, trailer_length_m: float | None = None, hitch_m: tuple[float, float] = (0.0, 0.0)) -> None:
         self.ffi, self.lib = _lib()
         self._p = self.ffi.new("plant_t *")
         period = self.ffi.new("uint32_t *")
@@ -60,6 +63,20 @@ class Plant:
         if st != self.lib.PLANT_OK:
             raise HilError(f"the plant refused the firmware's default parameters (status {st})")
         self.period_us = int(period[0])
+        self.has_trailer = trailer_length_m is not None
+        if self.has_trailer:
+            cfg = self.ffi.new("plant_config_t *", self._p.cfg)
+            try:
+                cfg.trailer_length_m = float(trailer_length_m)
+                cfg.hitch_x_m, cfg.hitch_y_m = (float(v) for v in hitch_m)
+            except (TypeError, ValueError):
+                raise HilError(f"trailer_length_m and hitch_m must be numbers, got {trailer_length_m!r}, "
+                               f"{hitch_m!r}") from None
+            cfg.trailer_enable = 1
+            st = self.lib.plant_init(self._p, cfg)
+            if st != self.lib.PLANT_OK:
+                raise HilError(f"the plant refused the trailer (trailer_length_m {trailer_length_m!r}, "
+                               f"hitch_m {hitch_m!r}): status {st}")
         self._counts = self.ffi.new("uint32_t[4]")
         self._duty = self.ffi.new("int32_t[4]")
 
@@ -101,6 +118,15 @@ class Plant:
         out = self.ffi.new("double[4]")
         self.lib.plant_wheel_rates(self._p, out)
         return tuple(float(r) for r in out)
+
+    def trailer_state(self) -> tuple[float, float, float, float]:
+        """(theta rad, hitch angle rad, T_x m, T_y m): the trailer's heading (world), the hitch
+        angle theta - psi wrapped to [-pi, pi), its axle centre. HilError without a trailer."""
+        if not self.has_trailer:
+            raise HilError("this plant has no trailer (Plant(trailer_length_m=...))")
+        th, hitch, c = self.ffi.new("double *"), self.ffi.new("double *"), self.ffi.new("double[2]")
+        self.lib.plant_trailer_state(self._p, th, hitch, c)
+        return float(th[0]), float(hitch[0]), float(c[0]), float(c[1])
 
     @property
     def config(self):

@@ -1,6 +1,7 @@
 """The QEMU image in lockstep with the host-side plant, reached like SITL (MAVLink on TCP).
 
     python -m mecanum.hil.qemu [--tcp PORT] [--elf PATH] [--record FILE] [--realtime]
+                               [--trailer-length M [--hitch X Y]]
 
 Starts ``qemu-system-arm -M netduinoplus2`` with the QEMU variant of the STM32F405 image
 (``build/stm32f4/qemu/mec_qemu.elf``), its USART1 on a pipe, and serves one TCP client on
@@ -20,7 +21,10 @@ A lost answer is asked for again with the same tick number after 0.2 s; the imag
 repeated tick again without running it twice.
 
 ``--record FILE`` writes, at exit, one row per tick (numpy ``.npz``): tick, counts, duties,
-armed, mode, the plant's pose and the voltages and torques of its step. It prints
+armed, mode, the plant's pose and the voltages and torques of its step; with
+``--trailer-length M`` the plant pulls its passive trailer (rod M metres, hitched at ``--hitch X
+Y`` in body axes from G, default G) and the record adds trailer_theta_rad, hitch_rad,
+trailer_x_m, trailer_y_m after each step. It prints
 ``hil-qemu: tcp PORT ...`` once listening, ``hil-qemu: linked ...`` once the image has answered
 its first tick, and on exit (SIGINT, SIGTERM, QEMU gone) ``hil-qemu: ticks N sim_s S wall_s W
 tps T run_tps R resends N`` (run_tps: ticks per wall second while unpaced).
@@ -97,7 +101,8 @@ class LockstepServer:
     """The lockstep loop (module docstring). ``serve()`` runs until stop() or QEMU exits."""
 
     def __init__(self, tcp_port: int, elf: Path | None = None, realtime: bool = False,
-                 qemu: str | None = None, record: bool = False) -> None:
+                 qemu: str | None = None, record: bool = False, trailer_length_m: float | None = None,
+                 hitch_m: tuple[float, float] = (0.0, 0.0)) -> None:
         if isinstance(tcp_port, bool) or not isinstance(tcp_port, int) or not 1 <= tcp_port <= 65535:
             raise HilError(f"tcp_port must be an int in [1, 65535], got {tcp_port!r}")
         self.elf = Path(elf) if elf is not None else elf_path()
@@ -113,7 +118,7 @@ class LockstepServer:
         self.rx = self.mod.MAVLink(None)
         self.id_counts = self.mod.MAVLINK_MSG_ID_MEC_PLANT_COUNTS
         self.id_drive = self.mod.MAVLINK_MSG_ID_MEC_PLANT_DRIVE
-        self.plant = Plant()
+        self.plant = Plant(trailer_length_m, hitch_m)
         self.realtime = realtime
         self.tcp_port = tcp_port
         self.record = record  # keep the per-tick rows (about 180 B a tick) for save()
@@ -175,7 +180,8 @@ class LockstepServer:
         self.plant.tick(duty, bool(d.armed))
         if self.record:
             self.rows.append((self.tick, *self._counts_now, *duty, d.armed, d.mode, *self.plant.pose,
-                              *self.plant.volt_v, *self.plant.torque_n_m))
+                              *self.plant.volt_v, *self.plant.torque_n_m,
+                              *(self.plant.trailer_state() if self.plant.has_trailer else ())))
         self.tick += 1
         self.mode = d.mode
         return True
@@ -279,6 +285,8 @@ class LockstepServer:
         cols = ["tick", "count_1", "count_2", "count_3", "count_4", "duty_1", "duty_2", "duty_3", "duty_4",
                 "armed", "mode", "x_m", "y_m", "psi_rad", "volt_1", "volt_2", "volt_3", "volt_4",
                 "torque_1", "torque_2", "torque_3", "torque_4"]
+        if self.plant.has_trailer:
+            cols += ["trailer_theta_rad", "hitch_rad", "trailer_x_m", "trailer_y_m"]
         arr = np.array(self.rows, dtype=float).reshape(-1, len(cols))
         ints = cols[:11]
         out = {c: arr[:, i].astype(np.int64) if c in ints else arr[:, i] for i, c in enumerate(cols)}
@@ -294,9 +302,14 @@ def run(argv: Sequence[str]) -> int:
     ap.add_argument("--elf", type=Path, default=None, help="the QEMU image (default: the build's)")
     ap.add_argument("--record", type=Path, default=None, help="write the per-tick record here at exit (.npz)")
     ap.add_argument("--realtime", action="store_true", help="pace every tick, also while RUNNING")
+    ap.add_argument("--trailer-length", type=float, default=None, metavar="M",
+                    help="the plant pulls a passive trailer with a rod of M metres")
+    ap.add_argument("--hitch", type=float, nargs=2, default=(0.0, 0.0), metavar=("X", "Y"),
+                    help="the trailer's hitch point, body axes from G, metres (default 0 0)")
     args = ap.parse_args(argv)
     try:
-        srv = LockstepServer(args.tcp, args.elf, args.realtime, record=args.record is not None)
+        srv = LockstepServer(args.tcp, args.elf, args.realtime, record=args.record is not None,
+                             trailer_length_m=args.trailer_length, hitch_m=tuple(args.hitch))
     except HilError as exc:
         print(f"hil-qemu: {exc}", file=sys.stderr)
         return 2

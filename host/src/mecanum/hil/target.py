@@ -92,14 +92,18 @@ class SitlTarget(Target):
 
 class QemuTarget(Target):
     """The QEMU image with the host-side plant (python -m mecanum.hil.qemu) on a free port;
-    after stop(), ``record`` holds the per-tick plant record (dict of numpy arrays)."""
+    after stop(), ``record`` holds the per-tick plant record (dict of numpy arrays).
+    ``trailer_length_m`` (and ``hitch_m``): the plant pulls its passive trailer, recorded too."""
 
     name = "qemu"
     has_plant = True
     simulated = True
 
-    def __init__(self, elf: Path | None = None) -> None:
+    def __init__(self, elf: Path | None = None, trailer_length_m: float | None = None,
+                 hitch_m: tuple[float, float] = (0.0, 0.0)) -> None:
         self.elf = elf
+        self.trailer_length_m = trailer_length_m
+        self.hitch_m = hitch_m
         self.proc: subprocess.Popen | None = None
         self.port = 0
         self.record: dict | None = None
@@ -127,6 +131,9 @@ class QemuTarget(Target):
         self.port = find_free_port()
         args = [sys.executable, "-m", "mecanum.hil.qemu", "--tcp", str(self.port), "--elf", str(elf),
                 "--record", str(self._rec)]
+        if self.trailer_length_m is not None:
+            args += ["--trailer-length", repr(float(self.trailer_length_m)),
+                     "--hitch", repr(float(self.hitch_m[0])), repr(float(self.hitch_m[1]))]
         self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         ready, _, _ = select.select([self.proc.stdout], [], [], timeout_s)
         banner = self.proc.stdout.readline() if ready else ""
