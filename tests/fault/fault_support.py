@@ -22,23 +22,11 @@ ERR = enum("MEC_ERROR")
 
 
 def read_param(c: MavClient, name: str, timeout_s: float = 2.0) -> float:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        c.conn.mav.param_request_read_send(1, 1, name.encode(), -1)
-        r = c.recv("PARAM_VALUE", 0.3)
-        if r is not None and r[1]["param_id"] == name:
-            return r[1]["param_value"]
-    raise TimeoutError(f"no PARAM_VALUE for {name}")
+    return c.param_read(name, timeout_s)
 
 
 def set_param(c: MavClient, name: str, value: int, timeout_s: float = 2.0) -> float:
-    c.param_set(name, value)
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        r = c.recv("PARAM_VALUE", 0.3)
-        if r is not None and r[1]["param_id"] == name:
-            return r[1]["param_value"]
-    raise TimeoutError(f"no PARAM_VALUE for {name}")
+    return c.param_set_answer(name, value, timeout_s)
 
 
 def status(c: MavClient, timeout_s: float = 2.0) -> dict:

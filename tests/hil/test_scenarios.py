@@ -89,6 +89,19 @@ def _trailer_pull():
                         T.line((0.4, 0.0, 0.0), (0.7, 0.3, math.pi / 4), 1.5)], "trailer_pull")
 
 
+def _with_motor(facts):
+    """The plant's robot with a motor of the plant's wheel-side constants (gear 1: C_u = M_stall
+    / U_n, C_v = (M_stall - M_n) / omega_n; omega_n chosen to give M_n = M_stall / 2) and its
+    supply, for the feasibility check's voltage rows."""
+    import dataclasses
+
+    from mecanum.model.motor import Motor
+
+    stall = facts.cu_n_m_per_v * facts.supply_v
+    motor = Motor("plant", facts.supply_v, stall / 2, stall / 2 / facts.cv_n_m_s_per_rad, stall)
+    return dataclasses.replace(facts.robot, motor=motor, gear_ratio=1.0, supply_voltage_limit_v=facts.supply_v)
+
+
 def test_trailer_pull(target_name, facts):
     """The plant pulls its passive trailer (firmware/sim/plant.h, hitched at G: the planner's
     trailer, mecanum.traj.feasibility.trailer_path) along a straight pull then a turn the
@@ -105,7 +118,7 @@ def test_trailer_pull(target_name, facts):
                     "trailer's state cannot be read (the qemu target runs it)")
     traj = _trailer_pull()
     limits = T.Limits(trailer_rod_m=TRAILER_ROD_M)
-    report = T.check(traj, facts.robot, limits)
+    report = T.check(traj, _with_motor(facts), limits)
     assert report.feasible, report.sentence()
     seg = T.cut(traj, knot_spacing_s=0.25)
     assert seg.count <= UPLOAD_SEGMENTS_MAX, seg.count
@@ -148,7 +161,7 @@ def test_trailer_pull(target_name, facts):
           f"{d_theta * 1e6:.2f} urad, axle centre {d_centre * 1e6:.2f} um")
     # the spline's velocity error on a path sampled at 1 ms whose acceleration changes by one
     # control step each tick is far below this; a wrong constraint or rod gives degrees
-    assert d_theta < 1e-5 and d_centre < 5e-6
+    assert d_theta < 1e-6 and d_centre < 1e-6
 
 
 def test_minimum_energy_allocation_uses_less_energy_than_a_naive_one(robot, facts):

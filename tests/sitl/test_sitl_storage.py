@@ -14,26 +14,14 @@ from mecanum.sitl import MavClient, SitlError, SitlProcess
 from mecanum.sitl.process import profile_args, profile_params
 
 
-def read_param(c: MavClient, name: str, timeout_s: float = 2.0) -> float:
+def read_param(c: MavClient, name: str) -> float:
     """The value of parameter name (PARAM_REQUEST_READ by name)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        c.conn.mav.param_request_read_send(1, 1, name.encode(), -1)
-        r = c.recv("PARAM_VALUE", 0.3)
-        if r is not None and r[1]["param_id"] == name:
-            return r[1]["param_value"]
-    raise TimeoutError(f"no PARAM_VALUE for {name}")
+    return c.param_read(name)
 
 
-def set_param(c: MavClient, name: str, value: int, timeout_s: float = 2.0) -> float:
+def set_param(c: MavClient, name: str, value: int) -> float:
     """PARAM_SET, then the PARAM_VALUE it is answered with (the value after the request)."""
-    c.param_set(name, value)
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        r = c.recv("PARAM_VALUE", 0.3)
-        if r is not None and r[1]["param_id"] == name:
-            return r[1]["param_value"]
-    raise TimeoutError(f"no PARAM_VALUE for {name}")
+    return c.param_set_answer(name, value)
 
 
 def test_profile_sets_the_firmware_parameters():

@@ -4,7 +4,7 @@
  * MAVLink on TCP and UDP as a robot is reached over its serial link.
  *
  *   mecanum-sitl [--tcp PORT] [--udp PORT] [--speedup X | --lockstep] [--duration S]
- *                [--sysid N] [--noise COUNTS] [--seed N] [--traction N]
+ *                [--sysid N] [--noise COUNTS] [--seed N] [--traction N] [--trailer L]
  *                [--param NAME=VALUE]... [--params FILE] [--flash FILE] [--flash-cut N]
  *                [--fault WHEN:KIND[:ARG[:ARG]]]...
  *
@@ -19,6 +19,8 @@
  *   --sysid N     MAVLink system id (default 1; component 1)
  *   --noise C     standard deviation of the encoder count noise (default 0), --seed N its seed
  *   --traction F  largest contact force per wheel, N (default 0: the wheels never slip)
+ *   --trailer L   the plant pulls its passive trailer (plant.h) on a rod of L m hitched at G,
+ *                 and prints "sitl: trailer theta_rad T hitch_rad H x_m X y_m Y" on exit
  *   --param NAME=VALUE  a robot (mec_params.h) or application (mec_app.h) parameter by name, in
  *                 its integer unit. The robot parameters describe the robot that is simulated:
  *                 the plant is built from them, and they are the firmware's parameters when the
@@ -472,7 +474,7 @@ static int usage(const char *why, const char *arg)
 {
     fprintf(stderr, "mecanum-sitl: %s%s%s\n", why, arg != NULL ? ": " : "", arg != NULL ? arg : "");
     fprintf(stderr, "usage: mecanum-sitl [--tcp PORT] [--udp PORT] [--speedup X | --lockstep] "
-                    "[--duration S] [--sysid N] [--noise COUNTS] [--seed N] [--traction N] "
+                    "[--duration S] [--sysid N] [--noise COUNTS] [--seed N] [--traction N] [--trailer L] "
                     "[--param NAME=VALUE]... [--params FILE] [--flash FILE] [--flash-cut N] "
                     "[--fault WHEN:KIND[:ARG...]]... [--inject] [--can-slcan PORT] [--can-if NAME] [--can-node N] "
                     "[--signing-key HEX]\n");
@@ -502,6 +504,7 @@ int main(int argc, char **argv)
     double duration_s = 0.0;
     double noise = 0.0;
     double traction = 0.0;
+    double trailer_m = 0.0;
     double t0;
     double pace_wall0 = 0.0;
     uint64_t pace_sim0 = 0u;
@@ -546,6 +549,7 @@ int main(int argc, char **argv)
         } else if (strcmp(a, "--sysid") == 0 && parse_u(next, 255u, &sysid) == 0 && sysid >= 1u) {
         } else if (strcmp(a, "--noise") == 0 && parse_d(next, &noise) == 0) {
         } else if (strcmp(a, "--traction") == 0 && parse_d(next, &traction) == 0) {
+        } else if (strcmp(a, "--trailer") == 0 && parse_d(next, &trailer_m) == 0 && trailer_m > 0.0) {
         } else if (strcmp(a, "--seed") == 0 && parse_u(next, 0xFFFFFFFFul, &seed) == 0) {
         } else if (strcmp(a, "--flash") == 0 && next[0] != '\0') {
             flash_path = next;
@@ -595,6 +599,8 @@ int main(int argc, char **argv)
     pc.count_noise = noise;
     pc.seed = (uint64_t)seed;
     pc.traction_n = traction;
+    pc.trailer_enable = trailer_m > 0.0 ? 1u : 0u;
+    pc.trailer_length_m = trailer_m;
     if (plant_init(&g_plant, &pc) != PLANT_OK) {
         fprintf(stderr, "mecanum-sitl: the plant refused the robot parameters\n");
         return 1;
@@ -789,6 +795,13 @@ int main(int argc, char **argv)
         const double sim = (double)mec_hal_time_us() * 1e-6;
         printf("sitl: ticks %llu sim_s %.3f wall_s %.3f rtf %.1f\n", (unsigned long long)ticks, sim, w,
                w > 0.0 ? sim / w : 0.0);
+    }
+    if (pc.trailer_enable != 0u) {
+        double th;
+        double hitch;
+        double c[2];
+        (void)plant_trailer_state(&g_plant, &th, &hitch, c);
+        printf("sitl: trailer theta_rad %.12f hitch_rad %.12f x_m %.12f y_m %.12f\n", th, hitch, c[0], c[1]);
     }
     sitl_slcan_bus_close(&g_can_bus);
     sitl_socketcan_close(&g_socketcan);

@@ -102,7 +102,31 @@ class MavClient:
         if not isinstance(name, str) or not 1 <= len(name) <= 16:
             raise ValueError(f"name must be a parameter name of 1 .. 16 characters, got {name!r}")
         self.conn.mav.param_set_send(self.target["target_system"], self.target["target_component"],
-                                     name.encode(), float(value), 6)  # MAV_PARAM_TYPE_INT32
+                                     name.encode(), float(value), dialect().MAV_PARAM_TYPE_INT32)
+
+    def _param_value(self, name: str, timeout_s: float, ask=None) -> float:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if ask is not None:
+                ask()
+            r = self.recv("PARAM_VALUE", min(0.3, max(0.0, deadline - time.monotonic())))
+            if r is not None and r[1]["param_id"] == name:
+                return r[1]["param_value"]
+        raise TimeoutError(f"no PARAM_VALUE for {name} within {timeout_s:g} s")
+
+    def param_read(self, name: str, timeout_s: float = 2.0) -> float:
+        """The robot's PARAM_VALUE for name (PARAM_REQUEST_READ by name, repeated every 0.3 s),
+        as the float the standard protocol carries. TimeoutError when none comes. The raw
+        protocol step; mecanum.params.ParamClient adds the checks and sentences."""
+        t = self.target
+        return self._param_value(name, timeout_s, lambda: self.conn.mav.param_request_read_send(
+            t["target_system"], t["target_component"], name.encode(), -1))
+
+    def param_set_answer(self, name: str, value: int, timeout_s: float = 2.0) -> float:
+        """PARAM_SET, then the value of the PARAM_VALUE the robot answers with: the new value,
+        or the unchanged one when it refused. TimeoutError when none comes."""
+        self.param_set(name, value)
+        return self._param_value(name, timeout_s)
 
     def setup_signing(self, new_key: bytes, initial_timestamp: int | None = None) -> None:
         """Sends SETUP_SIGNING: the robot takes new_key (32 bytes; all zeros clears its key) if it
