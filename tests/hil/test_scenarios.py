@@ -104,36 +104,65 @@ def _with_motor(facts):
 
 def test_trailer_pull(target_name, facts):
     """The plant pulls its passive trailer (firmware/sim/plant.h, hitched at G: the planner's
-    trailer, mecanum.traj.feasibility.trailer_path) along a straight pull then a turn the
-    feasibility check accepts for the hitch limit; the hitch angle stays within that limit, and
-    the plant's trailer heading and axle centre match the model's prediction for the robot's
-    measured path (the plant's recorded pose, interpolated by a cubic spline through its 1 ms
-    samples)."""
-    from mecanum.hil.target import QemuTarget, parse_target
+    trailer, mecanum.traj.feasibility.trailer_path) along a straight pull then a turn that the
+    feasibility check accepts for the hitch limit.
+
+    qemu (the plant on the host, recorded every tick): the hitch angle stays within the limit
+    all along, and the plant's trailer heading and axle centre match the model's prediction for
+    the robot's measured path (the plant's recorded pose, a cubic spline through its 1 ms
+    samples). sitl (``--trailer``: the final state printed on exit): the final hitch angle within
+    the limit, and the final heading within 2 (e + 1 mm) / l of the model's prediction for the
+    planned path, e the worst tracking error the robot reported: pulled forward, the trailer's
+    heading error obeys d' = -(v/l) d + dv_perp / l, whose solution is bounded by twice the
+    largest perpendicular path error over l (integration by parts; the 1 mm is the reports'
+    resolution)."""
+    from mecanum.hil.target import QemuTarget, SitlTarget, parse_target
     from mecanum.sitl import MavClient
     from mecanum.traj.feasibility import trailer_path
 
-    if not isinstance(parse_target(target_name), QemuTarget):
-        pytest.skip(f"trailer pull: on the {target_name} target the plant is not on the host, so the "
-                    "trailer's state cannot be read (the qemu target runs it)")
+    kind = parse_target(target_name)
+    if not isinstance(kind, (QemuTarget, SitlTarget)):
+        pytest.skip(f"trailer pull: on the {target_name} target the plant is a real robot's "
+                    "surroundings, with no trailer state to read")
     traj = _trailer_pull()
     limits = T.Limits(trailer_rod_m=TRAILER_ROD_M)
     report = T.check(traj, _with_motor(facts), limits)
     assert report.feasible, report.sentence()
+    limit = limits.hitch_limit_rad
     seg = T.cut(traj, knot_spacing_s=0.25)
     assert seg.count <= UPLOAD_SEGMENTS_MAX, seg.count
     recs = seg.record_dicts()
+    if isinstance(kind, QemuTarget):
+        target = QemuTarget(trailer_length_m=TRAILER_ROD_M)
+    else:
+        target = SitlTarget(extra_args=["--trailer", repr(TRAILER_ROD_M)])
     try:
-        target = QemuTarget(trailer_length_m=TRAILER_ROD_M).start()
+        target.start()
     except TargetUnavailable as exc:
         pytest.skip(str(exc))
     c = MavClient(target.address)
     try:
         run = run_trajectory(c, 9, recs)
-        assert len(run.tracking()) > 0
+        err = run.tracking()
+        assert len(err) > 0
     finally:
         c.close()
         target.stop()
+    if isinstance(target, SitlTarget):
+        final = target.trailer_final
+        assert final is not None, "SITL printed no trailer state on exit"
+        t_end = np.array([0.0, traj.duration_s])
+        theta_plan, hitch_plan = trailer_path(traj, t_end, TRAILER_ROD_M)
+        e_m = float(np.abs(err[:, 1:3]).max()) * 1e-3
+        bound = 2 * (e_m + 1e-3) / TRAILER_ROD_M
+        d_theta = abs(final["theta_rad"] - theta_plan[-1])
+        print(f"sitl trailer pull: final hitch angle {math.degrees(final['hitch_rad']):.2f} deg (planned "
+              f"{math.degrees(hitch_plan[-1]):.2f} deg, limit {math.degrees(limit):.0f} deg); heading vs the "
+              f"planned path's {d_theta * 1e3:.3f} mrad (bound {bound * 1e3:.1f} mrad)")
+        assert abs(hitch_plan[-1]) > math.radians(5.0)
+        assert abs(final["hitch_rad"]) <= limit
+        assert d_theta <= bound
+        return
     rec = target.record
     running = np.nonzero(rec["mode"] == MODE["MEC_MODE_RUNNING"])[0]
     assert len(running) > 0
@@ -142,7 +171,6 @@ def test_trailer_pull(target_name, facts):
     rows = np.arange(k0, k0 + n + 1)
     assert rows[-1] < len(rec["tick"]), "the record ends before the trajectory"
     hitch = rec["hitch_rad"][rows]
-    limit = limits.hitch_limit_rad
     # the trailer swung in the turn, and stayed within the hitch limit
     assert abs(hitch[0]) < 1e-12 and np.abs(hitch).max() > math.radians(10.0)
     assert np.abs(hitch).max() <= limit

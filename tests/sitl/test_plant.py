@@ -283,7 +283,6 @@ def test_trailer_agrees_with_reference_model_over_10_s(plant, nu, hitch0_deg):
     q0[:4] = (0.1, -0.2, psi0, theta0)
     traj = system.simulate(q0, {w: (lambda _t, r=rates[w - 1]: r) for w in (1, 2, 3)}, 10.0, dt)
     ref = np.column_stack([traj.q[1:, :4], traj.trailer_xy_m[1:]])
-    
     assert np.max(np.abs(c_rows - ref)) < 1e-9
     # the reference's hitch angle, and a motion that really swings the trailer
     hitch_ref = traj.hitch_angle_rad()[-1]
@@ -319,7 +318,6 @@ def test_trailer_changes_nothing_on_the_robot_and_keeps_its_axle_constraint(plan
     side = -np.sin(th[1:-1]) * v[:, 0] + np.cos(th[1:-1]) * v[:, 1]
     speed = np.hypot(v[:, 0], v[:, 1])
     assert speed.max() > 0.1 and np.ptp(th) > 0.1
-
     assert np.max(np.abs(side)) < 1e-4
     hx = g[:, 0] + np.cos(g[:, 2]) * hitch[0] - np.sin(g[:, 2]) * hitch[1]
     hy = g[:, 1] + np.sin(g[:, 2]) * hitch[0] + np.cos(g[:, 2]) * hitch[1]
@@ -347,3 +345,26 @@ def test_trailer_refusals(plant):
     assert lib.plant_set_trailer(towed, float("nan")) == lib.PLANT_ERR_TRAILER
     assert lib.plant_set_trailer(ffi.NULL, 0.0) == lib.PLANT_ERR_NULL
     assert lib.plant_trailer_state(ffi.NULL, out, out, ffi.NULL) == lib.PLANT_ERR_NULL
+
+
+def test_trailer_refusals_at_the_host_and_sitl_entries():
+    """The trailer's length at the two entries that take it: the QEMU target's host-side plant
+    (mecanum.hil.plant) and mecanum-sitl's --trailer."""
+    import subprocess
+
+    from mecanum.hil import HilError
+    from mecanum.hil.plant import Plant
+    from mecanum.sitl import binary_path
+
+    for bad in (0.0, -0.5, float("nan"), float("inf")):
+        with pytest.raises(HilError, match="trailer_length_m"):
+            Plant(trailer_length_m=bad)
+    with pytest.raises(HilError, match="hitch_m"):
+        Plant(trailer_length_m=0.5, hitch_m=(float("nan"), 0.0))
+    with pytest.raises(HilError, match="no trailer"):
+        Plant().trailer_state()
+    assert Plant(trailer_length_m=0.5, hitch_m=(-0.2, 0.0)).trailer_state() == (0.0, 0.0, -0.7, 0.0)
+    for bad in ("0", "-1", "nan", "x"):
+        out = subprocess.run([str(binary_path()), "--tcp", "0", "--udp", "0", "--trailer", bad],
+                             capture_output=True, text=True, timeout=10)
+        assert out.returncode == 2 and "--trailer" in out.stderr, (bad, out.stderr)

@@ -58,7 +58,9 @@ class Target:
 
 
 class SitlTarget(Target):
-    """mecanum-sitl --lockstep on a free port."""
+    """mecanum-sitl --lockstep on a free port. With ``--trailer L`` among extra_args, after
+    stop() ``trailer_final`` holds the plant's final trailer state as SITL printed it on exit
+    (theta_rad, hitch_rad, x_m, y_m), else None."""
 
     name = "sitl"
     simulated = True
@@ -66,6 +68,7 @@ class SitlTarget(Target):
     def __init__(self, extra_args: list[str] | None = None) -> None:
         self.extra_args = list(extra_args or [])
         self.proc = None
+        self.trailer_final: dict[str, float] | None = None
 
     def start(self) -> SitlTarget:
         from mecanum.sitl import SitlError, SitlProcess, binary_path
@@ -87,6 +90,10 @@ class SitlTarget(Target):
     def stop(self) -> None:
         if self.proc is not None:
             self.proc.stop()
+            for line in self.proc.output.splitlines():
+                words = line.split()
+                if words[:2] == ["sitl:", "trailer"] and len(words) == 10:
+                    self.trailer_final = {k: float(v) for k, v in zip(words[2::2], words[3::2])}
             self.proc = None
 
 
