@@ -303,6 +303,16 @@ def figures(n_segments: int, window: int, command: str) -> list[dict]:
     return out
 
 
+def emit_figures(figs: list[dict], out: Path | None) -> None:
+    """Prints each figure as a line and, with out, writes them as the JSON list `make bench`
+    gathers ({name, value, unit, command, ...})."""
+    for f in figs:
+        print(f"{f['name']}: {f['value']} {f['unit']}")
+    if out:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(figs, indent=1) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m mecanum.link.bench", description=__doc__.split("\n")[0])
     ap.add_argument("--segments", type=int, default=1000)
@@ -313,11 +323,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--segments must be in [1, 2048] (the robot program's buffer)")
     command = "python -m mecanum.link.bench " + " ".join(argv if argv is not None else sys.argv[1:])
     figs = figures(args.segments, args.window, command.strip())
-    for f in figs:
-        print(f"{f['name']}: {f['value']} {f['unit']}")
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(figs, indent=1) + "\n")
+    emit_figures(figs, args.out)
     return 0
 
 

@@ -23,14 +23,13 @@ one runs in wall-clock time on sockets:
 from __future__ import annotations
 
 import argparse
-import json
 import socket
 import sys
 import threading
 import time
 from pathlib import Path
 
-from .bench import MISSION_ITEM_BYTES, line_records, mission_blob, mission_item
+from .bench import MISSION_ITEM_BYTES, emit_figures, line_records, mission_blob, mission_item
 
 __all__ = ["upload_windowed", "upload_mission", "figures", "main"]
 
@@ -197,11 +196,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--latency-ms must be in (0, 1000]")
     command = "python -m mecanum.link.bench_live " + " ".join(argv if argv is not None else sys.argv[1:])
     figs = figures(args.segments, args.latency_ms / 1000.0, command.strip())
-    for f in figs:
-        print(f"{f['name']}: {f['value']} {f['unit']}")
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(figs, indent=1) + "\n")
+    emit_figures(figs, args.out)
     return 0
 
 
