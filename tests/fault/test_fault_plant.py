@@ -1,13 +1,14 @@
 """Plant faults in SITL (--fault), scheduled from the start of a trajectory, in lockstep.
 
 Expected outcomes (docs/sitl.md, "Fault injection"):
-- encoder glitch beyond the odometry's plausibility limit (a count change of more than
-  MEC_ODOM_MAX_DELTA_COUNTS = 2^24 in one tick, which needs 32-bit counters): the odometry
-  refuses the step, the fault ENCODER latches (MEC_EVENT FAULT_SET, MEC_STATUS.fault_flags), the
-  mode is FAULT with zero voltages at once, START is refused until CLEAR;
-- a smaller glitch (any glitch of a 16-bit counter) passes that check: the odometry's pose jumps,
-  which is reported as the TRACKING limit; the run goes on and ends at rest. (The limit is far
-  above what a wheel can turn in a tick: a few hundred counts for the kit robot.)
+- encoder glitch beyond the controller's plausibility limit (a count change in one tick that
+  means a wheel rate above MEC_GEOM_RATE_MARGIN = 4 times the no-load rate at the supply limit:
+  1,074 counts for the kit robot; on 16- or 32-bit counters) or beyond
+  MEC_ODOM_MAX_DELTA_COUNTS = 2^24: the step is refused, the fault ENCODER latches (MEC_EVENT
+  FAULT_SET, MEC_STATUS.fault_flags), the mode is FAULT with zero voltages at once, START is
+  refused until CLEAR;
+- a glitch inside the limit is indistinguishable from motion: the pose estimate jumps by what
+  those counts mean (a few mm at most), no fault, the run goes on and ends at rest.
 - stalled motor (its driver output held at 0 V) and supply sag (the bus at a fraction of its
   nominal voltage): the firmware cannot measure either, so they show as what they do: the
   tracking error exceeds TRACK_ERR_MM and the TRACKING limit event is reported; the run is not
@@ -60,12 +61,19 @@ def test_no_fault_no_tracking_event():
         s.stop()
 
 
-def test_encoder_glitch_latches_an_encoder_fault_and_stops():
-    msgs, c, s = _run(["run+0.5:encoder:2:33554432"], params={"ENC_BITS": 32})
+@pytest.mark.parametrize("glitch, params", [
+    ("run+0.5:encoder:2:33554432", {"ENC_BITS": 32}),  # beyond 2^24 counts
+    ("run+0.5:encoder:2:20000", None),                 # 16-bit counters, beyond the plausible rate
+    # beyond it (1,074 counts) whatever the wheel's own motion in that tick (< 270 counts)
+    ("run+0.5:encoder:2:1400", None),
+])
+def test_encoder_glitch_latches_an_encoder_fault_and_stops(glitch, params):
+    msgs, c, s = _run([glitch], params=params)
     try:
         last = msgs[-1][1]
         assert last["mode"] == MODE["MEC_MODE_FAULT"] and last["fault_flags"] & FAULT["MEC_FAULT_ENCODER"]
-        assert _events(msgs, KIND["MEC_EVENT_KIND_FAULT_SET"], FAULT["MEC_FAULT_ENCODER"])
+        fault_set = _events(msgs, KIND["MEC_EVENT_KIND_FAULT_SET"], FAULT["MEC_FAULT_ENCODER"])
+        assert fault_set and fault_set[0]["value"] == ERR["MEC_ERROR_ODOM_DELTA"]
         # Progress stopped where the glitch came, not at the end of the trajectory.
         t_ms = max(f["time_ms"] for n, f in msgs if n == "MEC_TRAJ_PROGRESS")
         assert 400 <= t_ms <= 600
@@ -79,8 +87,20 @@ def test_encoder_glitch_latches_an_encoder_fault_and_stops():
         s.stop()
 
 
-@pytest.mark.parametrize("fault", ["run+0.3:stall:1", "run+0.3:sag:0.2", "run+0.5:encoder:2:20000"])
-def test_stall_sag_and_small_glitch_are_reported_as_tracking_limits(fault):
+def test_glitch_inside_the_plausible_rate_is_motion():
+    # 500 counts plus the wheel's own motion (< 270 counts in a tick) stay below 1,074
+    msgs, c, s = _run(["run+0.5:encoder:2:500"])
+    try:
+        assert msgs[-1][1]["mode"] == MODE["MEC_MODE_IDLE"]
+        assert not [f for n, f in msgs if n == "MEC_STATUS" and f["fault_flags"]]
+        assert not _events(msgs, KIND["MEC_EVENT_KIND_FAULT_SET"], FAULT["MEC_FAULT_ENCODER"])
+    finally:
+        c.close()
+        s.stop()
+
+
+@pytest.mark.parametrize("fault", ["run+0.3:stall:1", "run+0.3:sag:0.2"])
+def test_stall_and_sag_are_reported_as_tracking_limits(fault):
     msgs, c, s = _run([fault])
     try:
         assert _events(msgs, KIND["MEC_EVENT_KIND_LIMIT"], FAULT["MEC_FAULT_TRACKING"]), fault

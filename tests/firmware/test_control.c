@@ -792,6 +792,60 @@ static void test_slip_flag(void **state)
  * both sides of the bounds below which the tick skips the per-term limits, and for gains
  * large enough that the limits act. Measured rates from random count steps make large errors.
  */
+/*
+ * The encoder plausibility limit (mec_geometry.h, rate_plaus_q16): MEC_GEOM_RATE_MARGIN times
+ * the no-load wheel rate at the supply limit, U_lim C_u / C_v of the double model. A count
+ * change one count above it in one tick is refused as odometry refuses a step (status, flag,
+ * counted, pose unchanged, the counts resynchronised); one at it is accepted; both signs, on
+ * 16- and 32-bit counters.
+ */
+static void test_encoder_plausibility(void **state)
+{
+    int bits;
+    (void)state;
+    for (bits = 16; bits <= 32; bits += 16) {
+        mec_robot_params_t p;
+        mec_ctl_t ctl;
+        plant_t pl;
+        mec_ctl_input_t in;
+        mec_ctl_output_t out;
+        int32_t dmax;
+        int sign, i;
+        robot_kit(&p);
+        p.encoder_bits = bits;
+        make_ctl(&ctl, &p, &pl);
+        {
+            const double w0 = p.supply_limit_mv * 1e-3 * pl.md.cu / pl.md.cv;
+            const double plaus = ctl.geom.rate_plaus_q16 / 65536.0;
+            print_message("plausibility (%d-bit): limit %.3f rad/s, no-load %.3f rad/s\n", bits, plaus, w0);
+            assert_true(fabs(plaus - MEC_GEOM_RATE_MARGIN * w0) < 1e-4 * plaus);
+        }
+        dmax = ctl.geom.rate_plaus_q16 / ctl.geom.rate_per_count_q16;
+        assert_true((dmax > 0) && (dmax + 1 < 32768));
+        for (sign = -1; sign <= 1; sign += 2) {
+            mec_pose_t before;
+            const uint32_t mask = (bits == 16) ? 0xFFFFu : 0xFFFFFFFFu;
+            uint32_t faults0;
+            for (i = 0; i < 4; ++i) in.enc_counts[i] = ctl.odom.last_counts[i];
+            in.enc_counts[2] = (ctl.odom.last_counts[2] + (uint32_t)(sign * dmax)) & mask;
+            assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+            assert_false(out.flags & MEC_CTL_FLAG_ODOM_FAULT);
+            before = ctl.odom.pose;
+            faults0 = ctl.odom_faults;
+            in.enc_counts[2] = (ctl.odom.last_counts[2] + (uint32_t)(sign * (dmax + 1))) & mask;
+            assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_ERR_ODOM_DELTA);
+            assert_int_equal(out.status, MEC_ERR_ODOM_DELTA);
+            assert_true(out.flags & MEC_CTL_FLAG_ODOM_FAULT);
+            assert_int_equal(ctl.odom_faults, faults0 + 1u);
+            assert_memory_equal(&ctl.odom.pose, &before, sizeof before);
+            for (i = 0; i < 4; ++i) assert_int_equal(out.volt_q16[i], 0);
+            /* resynchronised: no motion from the new counts is a good step */
+            assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+            assert_memory_equal(&ctl.odom.pose, &before, sizeof before);
+        }
+    }
+}
+
 static void test_pi_law(void **state)
 {
     static const int32_t gains[][2] = {
@@ -831,9 +885,10 @@ static void test_pi_law(void **state)
             int64_t unsat[4], e[4];
             uint32_t sat;
             for (i = 0; i < 4; ++i) {
-                /* steps of up to +-2^(2..9) counts, so that some errors are large */
+                /* steps of up to +-2^(2..4) counts (up to 76 rad/s), so that some errors are
+                 * large, inside the plausibility limit (127 rad/s here) that would refuse them */
                 rng = rng * 6364136223846793005u + 1442695040888963407u;
-                counts[i] += (uint32_t)((int32_t)((rng >> 40) % (2u << ((rng >> 20) % 8u + 2u))) - (int32_t)(1u << ((rng >> 20) % 8u + 2u)));
+                counts[i] += (uint32_t)((int32_t)((rng >> 40) % (2u << ((rng >> 20) % 3u + 2u))) - (int32_t)(1u << ((rng >> 20) % 3u + 2u)));
                 in.enc_counts[i] = (p.encoder_bits == 16) ? (counts[i] & 0xFFFFu) : counts[i];
                 integ0[i] = ctl.integ_q24[i];
             }
@@ -876,6 +931,7 @@ int main(void)
         cmocka_unit_test(test_atomic_set_and_start),
         cmocka_unit_test(test_deterministic_and_stop),
         cmocka_unit_test(test_pi_law),
+        cmocka_unit_test(test_encoder_plausibility),
         cmocka_unit_test(test_snapshot_matches_tick),
         cmocka_unit_test(test_traj_eval_parts),
         cmocka_unit_test(test_slip_flag),

@@ -244,7 +244,17 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
     /* 9 (first, so that a refused step can zero this tick's command): odometry, then the slip
      * residual of the measured rates, n . rate_meas (|.| <= 2 2^30 2^30: fits), clamped to
      * +-2^14 rad/s like the rates and low-passed; a refused step holds the filter */
-    st = mec_odom_update(&ctl->odom, in->enc_counts);
+    {
+        /* plausibility: |rate| <= limit  <=>  rate + limit in [0, 2 limit] (limit <= 2^30,
+         * |rate| <= 2^30: no wrap); a wheel beyond it did not turn that far, its encoder
+         * glitched, so the step is refused like one odometry refuses */
+        const uint32_t plim = (uint32_t)g->rate_plaus_q16;
+        uint32_t bad = 0u;
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            bad |= ((uint32_t)out->rate_meas_q16[i] + plim > 2u * plim) ? 1u : 0u;
+        }
+        st = (bad != 0u) ? mec_odom_refuse(&ctl->odom, in->enc_counts) : mec_odom_update(&ctl->odom, in->enc_counts);
+    }
     if (st == MEC_OK) {
 #if MEC_FIX_MUL_16X16
         const int64_t acc = mec_ctl_dot_parts(g->null_q30, out->rate_meas_q16, (uint32_t)MEC_WHEELS);

@@ -489,6 +489,16 @@ mec_status_t mec_geom_compute(const mec_robot_params_t *params, mec_geom_t *geom
     g.supply_q16 = to_s32(&cx, fx_ratio(&cx, params->supply_limit_mv, 1, 16, 1000, 1));
     g.period_us = (uint32_t)params->control_period_us;
     {
+        /* supply_q16 <= 100 V (2^23 in Q16): the shifted margin product is below 2^50 */
+        uint64_t plaus = (uint64_t)1 << 30;
+        if ((g.kv_q24 > 0) && (g.supply_q16 > 0)) {
+            const uint64_t w = ((uint64_t)MEC_GEOM_RATE_MARGIN * ((uint64_t)(uint32_t)g.supply_q16 << 24)) /
+                               (uint64_t)(uint32_t)g.kv_q24;
+            plaus = (w < plaus) ? w : plaus;
+        }
+        g.rate_plaus_q16 = (int32_t)plaus;
+    }
+    {
         fx_ctx_t gc = {0};
         const int64_t kp = fx_ratio(&gc, params->rate_kp_uv_per_rad_s, 1, 24, e6, 1);
         const int64_t ki = fx_ratio(&gc, params->rate_ki_uv_per_rad, params->control_period_us, 30, e6, e6);

@@ -203,6 +203,19 @@ mec_status_t mec_odom_reset(mec_odom_t *odom, const mec_pose_t *pose,
 
 /* ---- the step -------------------------------------------------------------------------- */
 
+mec_status_t mec_odom_refuse(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS])
+{
+    size_t i;
+    if ((odom == NULL) || (counts == NULL)) {
+        return MEC_ERR_NULL;
+    }
+    for (i = 0; i < MEC_WHEELS; i++) {
+        odom->last_counts[i] = counts[i];
+    }
+    odom->fault_count++;
+    return MEC_ERR_ODOM_DELTA;
+}
+
 /*
  * Sum over the wheels of d_i * gain_i, gain in Q(f): *hi_sum in Q(f - 32), *lo_sum in Q(f), so
  * the value is hi_sum 2^32 + lo_sum. |d| <= 2^24: |hi_sum|, |lo_sum| <= 2^57.

@@ -10,7 +10,10 @@
  *     a = Rot(-psi_ref) (x_ddot, y_ddot), omega_dot = psi_ddot;
  *  3. inverse kinematics: rate_ref = K nu;
  *  4. feedforward: minimum-energy torques and voltages (mec_alloc.h);
- *  5. measured wheel rates from the count deltas of this period;
+ *  5. measured wheel rates from the count deltas of this period, and their plausibility: a
+ *     rate beyond mec_geom_t.rate_plaus_q16 (MEC_GEOM_RATE_MARGIN times the wheel's no-load
+ *     rate at the supply limit) is an encoder glitch, and the step is refused
+ *     (mec_odom_refuse: MEC_ERR_ODOM_DELTA, as for a step odometry refuses);
  *  6. PI per wheel on rate_ref - rate_meas, added to the feedforward voltage;
  *  7. supply saturation (null vector first, then one common scale), flags;
  *  8. anti-windup by conditional integration: a wheel's integrator advances only when the

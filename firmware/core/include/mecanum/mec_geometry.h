@@ -55,6 +55,7 @@ enum mec_geom_const {
     MEC_FFV_COLS = 7,       /* columns of the fused feedforward rows (ffv_q) */
     /* PI gains below which the per-term limits of the tick's PI cannot act (mec_control.c):
      * 0.25 V per rad/s, and ki * period 2^-11 V per rad/s per tick */
+    MEC_GEOM_RATE_MARGIN = 4,               /* rate_plaus = margin x no-load rate (mec_geom_t) */
     MEC_GEOM_PI_FAST_KP_Q24 = 4194304,
     MEC_GEOM_PI_FAST_KI_Q30 = 524288
 };
@@ -156,6 +157,11 @@ typedef struct mec_geom {
     int32_t pi_fast;                            /* 1: kp_q24 < MEC_GEOM_PI_FAST_KP_Q24 and
                                                  * ki_dt_q30 < MEC_GEOM_PI_FAST_KI_Q30 */
     int32_t rate_per_count_q16;                 /* 2 pi / (cpr * period): rad/s per count/tick */
+    /* Plausibility limit of a measured wheel rate: MEC_GEOM_RATE_MARGIN times the no-load rate
+     * at the supply limit, supply / kv (U_lim C_u / C_v), capped at 2^30 (16,384 rad/s, where
+     * it cannot act). A motor turns its wheel faster only when something outside drives it;
+     * a count change beyond it in one tick is an encoder glitch (mec_control.h, step 5). */
+    int32_t rate_plaus_q16;
     int32_t rad_per_count_q30;                  /* 2 pi / cpr: wheel angle per count, rad */
     int32_t slip_threshold_q16;                 /* rad/s, the parameter; 0 disables the slip flag */
     /* Quantisation floor of the control tick's filtered slip residual (mec_control.h):

@@ -141,6 +141,15 @@ mec_status_t mec_odom_reset(mec_odom_t *odom, const mec_pose_t *pose,
 mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]);
 
 /*
+ * Refuses the step to the raw counter values now as the caller's decision (the control tick's
+ * plausibility check of the measured rates, mec_control.h): the pose and the last-step outputs
+ * are unchanged, the reference counters take the new values, fault_count increments, exactly
+ * as for a step mec_odom_update refuses. Returns MEC_ERR_ODOM_DELTA (MEC_ERR_NULL, changing
+ * nothing, for a NULL pointer). Cost: constant, tiny.
+ */
+mec_status_t mec_odom_refuse(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]);
+
+/*
  * Body velocity over the last successful step, Q7.24 m/s and rad/s: the Q32 body displacement
  * (before the arc factor) times inv_period_q16 and the Q64 heading change times
  * two_pi_inv_period_q15 (error below 1.2e-10 m / period + 8e-7 relative: 1.2e-7 m/s and

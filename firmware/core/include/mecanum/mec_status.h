@@ -85,7 +85,7 @@ enum mec_error {
     MEC_ERR_TRAJ_START = -405,        /* trajectory starts away from the robot's pose */
 
     /* ---- odometry -500 .. -599 ---- */
-    MEC_ERR_ODOM_DELTA = -500,        /* a count delta exceeds MEC_ODOM_MAX_DELTA_COUNTS */
+    MEC_ERR_ODOM_DELTA = -500,        /* a count delta beyond MEC_ODOM_MAX_DELTA_COUNTS, or a rate beyond rate_plaus_q16 */
     MEC_ERR_ODOM_STEP = -501,         /* one update would move more than the per-step limit */
     MEC_ERR_ODOM_MODE = -502,         /* unknown integration mode or counter width */
 
