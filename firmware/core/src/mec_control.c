@@ -162,6 +162,9 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
     const mec_geom_t *g;
     mec_status_t st;
     uint32_t flags = 0u;
+    uint32_t plim;
+    uint32_t plim2;
+    uint32_t bad = 0u;
     int32_t err[MEC_WHEELS];
     int32_t unsat[MEC_WHEELS];
     int i;
@@ -219,7 +222,12 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
     }
 
     /* 5: measured rates, from the deltas against the odometry's reference counts; like the
-     * references they are limited to +-2^14 rad/s (Q16 +-2^30), so that differences fit */
+     * references they are limited to +-2^14 rad/s (Q16 +-2^30), so that differences fit.
+     * Plausibility: |rate| <= limit  <=>  rate + limit in [0, 2 limit] (limit <= 2^30, |rate|
+     * <= 2^30: no wrap); a wheel beyond it did not turn that far, its encoder glitched, and the
+     * step is refused as odometry refuses one (step 9) */
+    plim = (uint32_t)g->rate_plaus_q16;
+    plim2 = 2u * plim;
     if ((ctl->odom.counter_bits == 16u) && (g->rate_per_count_q16 < 32768)) {
         /* |d| <= 2^15 and 0 < rate_per_count < 2^15: |d rate_per_count| <= 2^30 - 2^15, the
          * 32-bit product is exact and inside the clamp, so neither can act (the same bits as
@@ -227,34 +235,39 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         const int32_t rpc = g->rate_per_count_q16;
         for (i = 0; i < MEC_WHEELS; ++i) {
             const int32_t d = (int32_t)(((in->enc_counts[i] - ctl->odom.last_counts[i]) & 0xFFFFu) ^ 0x8000u) - 32768;
-            out->rate_meas_q16[i] = d * rpc;
+            const int32_t r = d * rpc;
+            out->rate_meas_q16[i] = r;
+            {
+                const uint32_t v = (uint32_t)r + plim;
+                bad |= (v > plim2) ? 1u : 0u;
+            }
         }
     } else if (ctl->odom.counter_bits == 16u) {
         for (i = 0; i < MEC_WHEELS; ++i) {
             const int32_t d = mec_s32_from_u16((uint16_t)((in->enc_counts[i] - ctl->odom.last_counts[i]) & 0xFFFFu));
-            out->rate_meas_q16[i] = mec_ctl_clamp_bits(mec_ctl_sat32(mec_ctl_mul64(d, g->rate_per_count_q16)), 30u);
+            const int32_t r = mec_ctl_clamp_bits(mec_ctl_sat32(mec_ctl_mul64(d, g->rate_per_count_q16)), 30u);
+            out->rate_meas_q16[i] = r;
+            {
+                const uint32_t v = (uint32_t)r + plim;
+                bad |= (v > plim2) ? 1u : 0u;
+            }
         }
     } else {
         for (i = 0; i < MEC_WHEELS; ++i) {
             const int32_t d = mec_s32_from_u32(in->enc_counts[i] - ctl->odom.last_counts[i]);
-            out->rate_meas_q16[i] = mec_ctl_clamp_bits(mec_ctl_sat32(mec_ctl_mul64(d, g->rate_per_count_q16)), 30u);
+            const int32_t r = mec_ctl_clamp_bits(mec_ctl_sat32(mec_ctl_mul64(d, g->rate_per_count_q16)), 30u);
+            out->rate_meas_q16[i] = r;
+            {
+                const uint32_t v = (uint32_t)r + plim;
+                bad |= (v > plim2) ? 1u : 0u;
+            }
         }
     }
 
     /* 9 (first, so that a refused step can zero this tick's command): odometry, then the slip
      * residual of the measured rates, n . rate_meas (|.| <= 2 2^30 2^30: fits), clamped to
      * +-2^14 rad/s like the rates and low-passed; a refused step holds the filter */
-    {
-        /* plausibility: |rate| <= limit  <=>  rate + limit in [0, 2 limit] (limit <= 2^30,
-         * |rate| <= 2^30: no wrap); a wheel beyond it did not turn that far, its encoder
-         * glitched, so the step is refused like one odometry refuses */
-        const uint32_t plim = (uint32_t)g->rate_plaus_q16;
-        uint32_t bad = 0u;
-        for (i = 0; i < MEC_WHEELS; ++i) {
-            bad |= ((uint32_t)out->rate_meas_q16[i] + plim > 2u * plim) ? 1u : 0u;
-        }
-        st = (bad != 0u) ? mec_odom_refuse(&ctl->odom, in->enc_counts) : mec_odom_update(&ctl->odom, in->enc_counts);
-    }
+    st = (bad != 0u) ? mec_odom_refuse(&ctl->odom, in->enc_counts) : mec_odom_update(&ctl->odom, in->enc_counts);
     if (st == MEC_OK) {
 #if MEC_FIX_MUL_16X16
         const int64_t acc = mec_ctl_dot_parts(g->null_q30, out->rate_meas_q16, (uint32_t)MEC_WHEELS);
