@@ -190,6 +190,13 @@ def test_firmware_figures_file_is_complete(tmp_path: Path, capsys: pytest.Captur
             assert f"{cpu} {what}" in names
         median = next(f for f in figures if f.name == f"{cpu} fixed-point tick, median")
         assert median.limit == limit and median.passed == (median.value <= limit)
+        # the tick without its odometry step: a positive part of the tick, the step's count apart
+        for label, whole, stage in (("fixed-point", median, firmware.ODOM_STAGES[0]),
+                                    ("float", next(f for f in figures if f.name == f"{cpu} float tick, median"),
+                                     firmware.ODOM_STAGES[1])):
+            part = next(f for f in figures
+                        if f.name == f"{cpu} {label} tick without the odometry step ({stage}), median")
+            assert 0 < part.value < whole.value
     assert all("--ticks 3" in f.command or f.command.startswith("arm-none-eabi-size -t")
                for f in figures)
     assert (tmp_path / "firmware-breakdown.txt").is_file()

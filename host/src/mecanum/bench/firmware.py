@@ -70,6 +70,8 @@ FIXED_STAGES = ("mec_traj_eval_motion", "mec_traj_advance", "mec_sincos", "mec_k
                 "mec_odom_update")
 FLOAT_STAGES = ("ft_traj_eval", "ft_traj_advance", "ft_kin_inverse", "ft_alloc", "ft_saturate",
                 "ft_odometry")
+#: The odometry step of each image (fixed, float), reported apart as well.
+ODOM_STAGES = ("mec_odom_update", "ft_odometry")
 #: One tick per millisecond of the benchmark trajectory (the kit profile runs at 1 kHz).
 DEFAULT_TICKS = DURATION_US // 1000
 SETUP_LIMIT = 500_000_000
@@ -103,6 +105,13 @@ class TickStats:
     @property
     def maximum(self) -> int:
         return max(self.counts)
+
+    def median_without(self, stage: str) -> int | None:
+        """Median over ticks of the tick's count minus the inclusive count of ``stage`` in that
+        tick (None when the image has no such function)."""
+        if stage not in self.stages:
+            return None
+        return int(statistics.median_low(c - s for c, s in zip(self.counts, self.stages[stage])))
 
     def steady_max(self) -> int:
         """Largest count over ticks without a segment switch."""
@@ -250,6 +259,17 @@ def run(argv: Sequence[str]) -> int:
              "command": command},
             {"name": f"{cpu} float tick, median", "value": flt.median,
              "unit": "instructions", "command": command},
+        ]
+        # The tick without its odometry step: the stages the control tick is made of
+        # (reference, kinematics, feedforward, feedback, limits, outputs) apart from the pose
+        # update, counted per tick as the tick minus that step's inclusive count.
+        for label, stats, stage in (("fixed-point", fixed, ODOM_STAGES[0]), ("float", flt, ODOM_STAGES[1])):
+            value = stats.median_without(stage)
+            if value is None:
+                raise BenchError(f"{cpu} {label} image has no {stage}: the tick cannot be split")
+            figures.append({"name": f"{cpu} {label} tick without the odometry step ({stage}), median",
+                            "value": value, "unit": "instructions", "command": command})
+        figures += [
             {"name": f"{cpu} float tick, max", "value": flt.maximum,
              "unit": "instructions", "command": command},
         ]
