@@ -1,4 +1,5 @@
-"""Fixtures of the HIL suite: the target (--target, docs/hil.md) and a MAVLink client on it."""
+"""Fixtures of the HIL suite: the target (--target, docs/hil.md) and the client it takes (MAVLink
+or CAN, Target.connect)."""
 
 from __future__ import annotations
 
@@ -25,11 +26,14 @@ def start_target(spec: str):
 
 @pytest.fixture
 def robot(target_name):
-    """(target, client): a fresh robot per test on the chosen target, and a MavClient on it."""
-    from mecanum.sitl import MavClient
-
+    """(target, client): a fresh robot per test on the chosen target, and the target's client on
+    it (mecanum.sitl.MavClient, or mecanum.link.canclient.CanClient on sitl-can and can:)."""
     t = start_target(target_name)
-    c = MavClient(t.address)
+    try:
+        c = t.connect()
+    except BaseException:
+        t.stop()
+        raise
     try:
         yield t, c
     finally:

@@ -14,37 +14,108 @@ import pytest
 from mecanum.hil import HilError, TargetUnavailable
 from mecanum.hil.plant import Plant
 from mecanum.hil.qemu import FrameSplitter, LockstepServer, msgid
-from mecanum.hil.target import CanTarget, QemuTarget, SerialTarget, SitlTarget, parse_target
+from mecanum.hil.target import CanTarget, QemuTarget, SerialTarget, SitlCanTarget, SitlTarget, parse_target
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_target_specs():
     assert isinstance(parse_target("sitl"), SitlTarget)
+    sc = parse_target("sitl-can")
+    assert isinstance(sc, SitlCanTarget) and sc.transport == "can" and sc.wheel_hz == 100
+    assert parse_target("sitl").transport == "mavlink" and parse_target("sitl").wheel_hz == 1000
     assert isinstance(parse_target("qemu"), QemuTarget)
     s = parse_target("serial:/dev/ttyACM0,921600")
     assert isinstance(s, SerialTarget) and (s.device, s.baud) == ("/dev/ttyACM0", 921600)
     assert s.address == "/dev/ttyACM0,921600"
     assert parse_target("serial:/dev/ttyUSB3").baud == 921600
     c = parse_target("can:socketcan:can0")
-    assert isinstance(c, CanTarget) and (c.interface, c.channel) == ("socketcan", "can0")
-    for bad in ("", "bogus", "sitl:x", "qemu:1", "serial:", "serial:/dev/x,fast", "can:socketcan", "can:"):
-        with pytest.raises(HilError, match="target"):
+    assert isinstance(c, CanTarget) and c.bus_kwargs == {"interface": "socketcan", "channel": "can0"}
+    assert c.node_id == 1 and c.transport == "can"
+    c = parse_target("can:interface=slcan,channel=socket://127.0.0.1:5770,bitrate=500000,node=3")
+    assert c.bus_kwargs == {"interface": "slcan", "channel": "socket://127.0.0.1:5770", "bitrate": 500000}
+    assert c.node_id == 3
+    assert parse_target("can:").bus_kwargs == {}  # python-can's own configuration
+    for bad in ("", "bogus", "sitl:x", "sitl-can:1", "qemu:1", "serial:", "serial:/dev/x,fast", "can:socketcan",
+                "can:socketcan:", "can:interface", "can:a=1,a=2", "can:node=0", "can:node=128", "can:node=x", "can"):
+        with pytest.raises(HilError, match="target|node"):
             parse_target(bad)
     with pytest.raises(ValueError, match="baud"):
         SerialTarget("/dev/ttyACM0", 10)
     with pytest.raises(ValueError, match="baud"):
         parse_target("serial:/dev/ttyACM0,99999999")
+    with pytest.raises(HilError, match="bus_kwargs"):
+        CanTarget("socketcan")
+    # the CAN targets have no MAVLink address: their client is connect()'s
+    for t in (sc, c):
+        with pytest.raises(HilError, match="reached on CAN"):
+            t.address
 
 
 def test_missing_hardware_is_a_sentence():
     with pytest.raises(TargetUnavailable, match="no serial port /dev/mecanum-none"):
         SerialTarget("/dev/mecanum-none").start()
-    with pytest.raises(TargetUnavailable, match="cannot open CAN interface no-such-interface"):
-        CanTarget("no-such-interface", "can0").start()
-    # a bus that opens (python-can's in-process virtual bus): the missing part is named
-    with pytest.raises(TargetUnavailable, match="MAVLink only"):
-        CanTarget("virtual", "hil-test").start()
+    with pytest.raises(TargetUnavailable, match="cannot open the CAN bus interface=no-such-interface,channel=can0"):
+        parse_target("can:no-such-interface:can0").start()
+    # a bus that opens (python-can's in-process virtual bus) with no robot on it: the robot is named
+    with pytest.raises(TargetUnavailable, match="opens, but no robot of node 1 answers"):
+        CanTarget({"interface": "virtual", "channel": "hil-test"}, identity_timeout_s=0.3).start()
+
+
+def test_can_client_refuses_what_can_does_not_carry():
+    """mecanum.link.canclient on python-can's virtual bus: MAVLink-only messages, unknown
+    parameters and non-int32 values are refused with the name of what is wrong."""
+    from mecanum.link.canclient import CanClient, CanClientError
+    from mecanum.params import param_specs
+
+    with CanClient(interface="virtual", channel="hil-client") as c:
+        for name in ("HEARTBEAT", "PARAM_VALUE", ["MEC_STATUS", "COMMAND_ACK"]):
+            with pytest.raises(CanClientError, match="no CAN counterpart"):
+                c.recv(name, 0.01)
+        assert c.recv("MEC_STATUS", 0.01) is None  # a DBC message: waited for, nothing came
+        with pytest.raises(CanClientError, match="'NO_SUCH_PARAM' is not a parameter"):
+            c.param_set("NO_SUCH_PARAM", 1)
+        with pytest.raises(CanClientError, match="WDG_TIMEOUT_MS must be an int32"):
+            c.param_set("WDG_TIMEOUT_MS", 1.5)
+        with pytest.raises(CanClientError, match="WDG_TIMEOUT_MS must be an int32"):
+            c.param_set("WDG_TIMEOUT_MS", 1 << 31)
+        assert c.param_index("WDG_TIMEOUT_MS") == param_specs()["WDG_TIMEOUT_MS"].index
+        with pytest.raises(TimeoutError, match="MEC_PARAM_VALUE for WDG_TIMEOUT_MS"):
+            c.param_read("WDG_TIMEOUT_MS", 0.05)
+        with pytest.raises(TimeoutError, match="MEC_COMMAND_ACK"):
+            c.command(1, timeout_s=0.05)
+
+
+def test_can_target_drives_a_robot_on_a_python_can_bus():
+    """can:SPEC against SITL's slcan adapter, as against any python-can bus: the identity is
+    checked at start, parameters by name travel by index (the host's table), a refusal keeps the
+    value and names its reason, commands are acknowledged; a wrong node id is a sentence."""
+    from mecanum.hil.scenario import enum, set_param
+    from mecanum.params import param_specs
+    from mecanum.sitl import SitlProcess, find_free_port
+
+    err = enum("MEC_ERROR")
+    port = find_free_port()
+    with SitlProcess(extra_args=["--can-slcan", str(port)]):
+        spec = f"can:interface=slcan,channel=socket://127.0.0.1:{port},bitrate=500000"
+        with pytest.raises(TargetUnavailable, match="no robot of node 5 answers"):
+            CanTarget(parse_target(spec).bus_kwargs, 5, identity_timeout_s=0.5).start()
+        t = parse_target(spec + ",node=1").start()
+        assert t.identity is not None
+        c = t.connect()
+        try:
+            spec_wdg = param_specs()["WDG_TIMEOUT_MS"]
+            assert c.param_read("WDG_TIMEOUT_MS") == spec_wdg.default
+            assert set_param(c, "WDG_TIMEOUT_MS", 450) == 450 and c.last_param_error == 0
+            assert c.param_read("WDG_TIMEOUT_MS") == 450
+            # below the table's range: unchanged, and the reason kept
+            assert set_param(c, "WDG_TIMEOUT_MS", spec_wdg.min - 1) == 450
+            assert c.last_param_error == err["MEC_ERROR_PARAM_RANGE"]
+            ack = c.command(enum("MEC_CMD")["MEC_CMD_ARM"])
+            assert ack["error"] == 0 and ack["mode"] == enum("MEC_MODE")["MEC_MODE_IDLE"]
+        finally:
+            c.close()
+            t.stop()
 
 
 def test_target_option_falls_back_to_the_environment(monkeypatch):
@@ -168,9 +239,17 @@ def test_lockstep_server_refusals(tmp_path, monkeypatch):
 def test_measures_refuse_bad_input():
     import numpy as np
 
-    from mecanum.hil.measures import electrical_energy_telemetry, robot_facts, stop_duration_s, tracking_bound
+    from mecanum.hil.measures import (electrical_energy_telemetry, measured_turns, robot_facts, stop_duration_s,
+                                      tracking_bound)
 
     facts = robot_facts()
+    # counter samples: the 16-bit wrap undone, either way round
+    turns = measured_turns(facts, np.array([[65534, 1, 0, 5], [1, 65535, 0, 5], [3, 65534, 0, 4]]))
+    assert turns["net"].tolist() == [5, -3, 0, -1] and turns["travel"].tolist() == [5, 3, 0, 1]
+    with pytest.raises(HilError, match="counts must be"):
+        measured_turns(facts, np.zeros((1, 4)))
+    with pytest.raises(HilError, match="counts must be"):
+        measured_turns(facts, np.zeros((5, 3)))
     with pytest.raises(HilError, match="voltage_mv and rate_mrad_s"):
         electrical_energy_telemetry(facts, np.zeros((5, 4)), np.zeros((5, 3)), 1e-3)
     with pytest.raises(HilError, match="records"):

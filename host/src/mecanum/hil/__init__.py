@@ -3,7 +3,7 @@ over its serial link by a host-side plant, or on a real robot (docs/hil.md).
 
 ``plant``: firmware/sim's C plant through cffi; ``qemu``: the image in lockstep with it, reached
 like SITL (``python -m mecanum.hil.qemu``); ``target``: the targets behind one interface;
-``scenario``: scenario steps over MAVLink and the telemetry of a run; ``measures``: bounds and
+``scenario``: scenario steps over MAVLink or CAN (the target's client) and the telemetry of a run; ``measures``: bounds and
 energies from the robot's parameters; ``pytest_plugin``: the ``--target`` option.
 """
 

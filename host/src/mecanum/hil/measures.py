@@ -30,7 +30,7 @@ import numpy as np
 from .errors import HilError
 
 __all__ = ["RobotFacts", "robot_facts", "tracking_bound", "electrical_energy_telemetry",
-           "electrical_energy_plant", "model_energies", "stop_duration_s"]
+           "electrical_energy_plant", "model_energies", "stop_duration_s", "wheel_turns", "measured_turns"]
 
 
 @dataclass(frozen=True)
@@ -41,6 +41,7 @@ class RobotFacts:
     supply_v: float
     counts_per_rev: float
     period_s: float
+    counter_bits: int = 16     # width of the encoder counters the telemetry reports
 
 
 def robot_facts() -> RobotFacts:
@@ -55,7 +56,7 @@ def robot_facts() -> RobotFacts:
                   m_w_kg=c.m_w_kg, J_Gzz_kg_m2=c.J_Gzz_kg_m2, J_w22_kg_m2=c.J_w22_kg_m2,
                   J_w33_kg_m2=c.J_w33_kg_m2, name="firmware defaults")
     return RobotFacts(robot, float(c.cu_n_m_per_v), float(c.cv_n_m_s_per_rad), float(c.supply_v),
-                      float(c.counts_per_rev * c.encoder_gear), p.period_us * 1e-6)
+                      float(c.counts_per_rev * c.encoder_gear), p.period_us * 1e-6, int(c.counter_bits))
 
 
 def _records(records) -> np.ndarray:
@@ -131,6 +132,39 @@ def model_energies(facts: RobotFacts, records) -> dict[str, float]:
     return {"min_energy_j": energy(m_min), "naive_j": energy(m_naive),
             "peak_min_v": float(np.abs((m_min + cv * inv.phi_dot_rad_s) / cu).max()),
             "peak_naive_v": float(np.abs((m_naive + cv * inv.phi_dot_rad_s) / cu).max())}
+
+
+def wheel_turns(facts: RobotFacts, records, pos_mm: int, psi_mrad: int) -> dict[str, np.ndarray]:
+    """What each wheel turns along the uploaded trajectory by the host model's inverse
+    kinematics, in encoder counts: ``net`` (signed, start to end) and ``travel`` (sum of |turn|),
+    one sample per control period; and ``net_tol``, the net turn a robot that tracks within
+    (pos_mm, psi_mrad) may differ by: |K_i| applied to that pose error (one wheel's rate is
+    K_i . body velocity, so its angle follows the pose through the same row) plus one count of
+    quantisation at each end."""
+    from mecanum.model.dynamics import inverse_dynamics
+    from mecanum.traj import hermite_trajectory
+
+    tr = hermite_trajectory(_records(records))
+    t = np.arange(int(round(tr.duration_s / facts.period_s))) * facts.period_s
+    s = tr(t)
+    inv = inverse_dynamics(facts.robot, s.pose[:, 2], s.velocity, s.acceleration)
+    per_rad = facts.counts_per_rev / (2.0 * math.pi)
+    K = np.abs(np.asarray(facts.robot.K, dtype=float))
+    tol = (K[:, 0] + K[:, 1]) * pos_mm * 1e-3 + K[:, 2] * psi_mrad * 1e-3
+    return {"net": inv.phi_dot_rad_s.sum(axis=0) * facts.period_s * per_rad,
+            "travel": np.abs(inv.phi_dot_rad_s).sum(axis=0) * facts.period_s * per_rad,
+            "net_tol": tol * per_rad + 2.0}
+
+
+def measured_turns(facts: RobotFacts, counts: np.ndarray) -> dict[str, np.ndarray]:
+    """``net`` and ``travel`` (counts per wheel) of successive counter samples (N, 4), the
+    counters' wrap undone (a sample step is taken as the shortest way round the counter)."""
+    c = np.asarray(counts, dtype=np.int64)
+    if c.ndim != 2 or c.shape[1] != 4 or len(c) < 2:
+        raise HilError(f"counts must be (N >= 2, 4) counter samples, got shape {c.shape}")
+    span = 1 << facts.counter_bits
+    d = (np.diff(c, axis=0) + span // 2) % span - span // 2
+    return {"net": d.sum(axis=0), "travel": np.abs(d).sum(axis=0)}
 
 
 def stop_duration_s(speed_m_s: float, rate_rad_s: float, dec_mm_s2: int, dec_mrad_s2: int,

@@ -1,6 +1,8 @@
-"""Scenario steps over MAVLink, the same on every target, and what a run measured.
+"""Scenario steps, the same on every target and transport, and what a run measured.
 
-Everything here reads the robot's own telemetry (mecanum dialect); times are the robot's
+The client ``c`` is the target's (mecanum.hil.target, Target.connect): mecanum.sitl.MavClient
+on MAVLink, mecanum.link.canclient.CanClient on CAN, which carry the same messages by the same
+names. Everything here reads the robot's own telemetry (mecanum dialect); times are the robot's
 (trajectory time of MEC_TRAJ_PROGRESS, wheel telemetry at a known rate), never the host's
 clock, so that simulated targets (SITL, QEMU), which may run faster or slower than real time,
 give the same figures.
@@ -30,14 +32,11 @@ def enum(prefix: str) -> dict[str, int]:
 
 
 def set_param(c, name: str, value: int, timeout_s: float = 5.0) -> float:
-    """Standard PARAM_SET; returns the value the robot answers with (TimeoutError if none)."""
-    c.param_set(name, value)
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        r = c.recv("PARAM_VALUE", 0.5)
-        if r is not None and r[1]["param_id"] == name:
-            return r[1]["param_value"]
-    raise TimeoutError(f"no PARAM_VALUE for {name} within {timeout_s} s")
+    """Sets parameter ``name`` and returns the value the robot answers with (the unchanged one
+    when it refused; TimeoutError if none): on MAVLink the standard PARAM_SET / PARAM_VALUE by
+    name (MavClient), on CAN MEC_PARAM_SET / MEC_PARAM_VALUE by the name's index
+    (mecanum.link.canclient.CanClient)."""
+    return c.param_set_answer(name, value, timeout_s)
 
 
 def wait_mode(c, mode: int, timeout_s: float) -> bool:

@@ -4,13 +4,23 @@
                                   --lockstep: trajectories unpaced, everything else real time
     qemu                          the STM32F405 image in qemu-system-arm, closed over its USART
                                   by the host-side plant in lockstep (mecanum.hil.qemu)
+    sitl-can                      the same SITL, reached on CAN only: its slcan adapter on a free
+                                  port (--can-slcan), python-can's slcan interface on
+                                  socket://127.0.0.1:PORT
     serial:DEVICE[,BAUD]          a robot on a serial port (default 921600 baud, the robot's)
-    can:INTERFACE:CHANNEL         a robot on a CAN bus through python-can
+    can:SPEC                      a robot on a CAN bus through python-can: SPEC the keyword
+                                  arguments of can.Bus as key=value,... plus node=N (the robot's
+                                  node id, default 1), as mecanum.link.canbus.parse_can_spec and
+                                  ``mecanum run --connect can:SPEC`` take it; ``can:`` alone is
+                                  python-can's own configuration (~/.canrc, CAN_INTERFACE, ...)
+    can:INTERFACE:CHANNEL         the short form of can:interface=INTERFACE,channel=CHANNEL
 
 ``parse_target(spec)`` makes one (not started; HilError for a malformed spec); ``start()``
 raises TargetUnavailable when the machine lacks what the target needs, with a sentence saying
-what. Every started target gives ``address``, a pymavlink connection string for
-mecanum.sitl.MavClient.
+what. ``connect()`` on a started target gives the client the scenarios drive: a
+mecanum.sitl.MavClient on ``address`` (a pymavlink connection string) for the MAVLink targets, a
+mecanum.link.canclient.CanClient for the CAN ones (``transport`` says which), which have no
+``address``.
 """
 
 from __future__ import annotations
@@ -25,10 +35,21 @@ from pathlib import Path
 
 from .errors import HilError, TargetUnavailable
 
-__all__ = ["Target", "SitlTarget", "QemuTarget", "SerialTarget", "CanTarget", "parse_target", "TARGET_HELP"]
+__all__ = ["Target", "SitlTarget", "SitlCanTarget", "QemuTarget", "SerialTarget", "CanTarget", "parse_target",
+           "TARGET_HELP", "TARGET_FORMS", "CAN_WHEEL_HZ"]
 
-TARGET_HELP = ("where the HIL scenarios run: sitl (default), qemu, serial:DEVICE[,BAUD] "
-               "(e.g. serial:/dev/ttyACM0,921600) or can:INTERFACE:CHANNEL (e.g. can:socketcan:can0)")
+#: every form parse_target takes
+TARGET_FORMS = ("sitl (default), sitl-can, qemu, serial:DEVICE[,BAUD] (e.g. serial:/dev/ttyACM0,921600), "
+                "can:SPEC (e.g. can:interface=socketcan,channel=can0,node=1; can: alone is python-can's "
+                "configuration) or can:INTERFACE:CHANNEL (e.g. can:socketcan:can0)")
+#: the help text of a --target option (mecanum hil, pytest --target)
+TARGET_HELP = "where the HIL scenarios run: " + TARGET_FORMS
+
+#: Wheel telemetry rate of the trajectory scenarios on CAN targets. Four MEC_WHEEL_STATE and four
+#: MEC_WHEEL_COUNT frames per sample: at 1 kHz, with the tracking stream's two frames per tick,
+#: 10,000 frames/s, beyond any classic CAN bus (about 7,000 extended 8-byte frames/s at 1 Mbit/s).
+#: At 100 Hz the run takes 2,800 frames/s, about 76 % of a 500 kbit/s bus with stuff bits.
+CAN_WHEEL_HZ = 100
 
 
 class Target:
@@ -39,10 +60,20 @@ class Target:
     has_plant = False
     #: simulated time: the robot's clock is its tick count, a run is deterministic
     simulated = False
+    #: "mavlink" or "can": what connect() speaks
+    transport = "mavlink"
+    #: the wheel telemetry rate (TLM_WHEEL_HZ) a trajectory scenario may ask for on this target
+    wheel_hz = 1000
 
     @property
     def address(self) -> str:
         raise NotImplementedError
+
+    def connect(self):
+        """A client on the started target: mecanum.sitl.MavClient on ``address``."""
+        from mecanum.sitl import MavClient
+
+        return MavClient(self.address)
 
     def start(self) -> Target:
         return self
@@ -95,6 +126,54 @@ class SitlTarget(Target):
                 if words[:2] == ["sitl:", "trailer"] and len(words) == 10:
                     self.trailer_final = {k: float(v) for k, v in zip(words[2::2], words[3::2])}
             self.proc = None
+
+
+class SitlCanTarget(SitlTarget):
+    """mecanum-sitl --lockstep with its CAN bus as an slcan adapter on a free TCP port
+    (``--can-slcan``); connect() gives a CanClient through python-can's ``slcan`` interface on
+    ``socket://127.0.0.1:PORT``. SITL's MAVLink port still listens (SitlProcess waits on it) but
+    nothing here connects to it: every scenario step goes over CAN."""
+
+    name = "sitl-can"
+    transport = "can"
+    wheel_hz = CAN_WHEEL_HZ
+
+    def __init__(self, extra_args: list[str] | None = None) -> None:
+        super().__init__(extra_args)
+        self.can_port = 0
+
+    def start(self) -> SitlCanTarget:
+        from mecanum.sitl import find_free_port
+
+        self.can_port = find_free_port()
+        base = self.extra_args
+        self.extra_args = base + ["--can-slcan", str(self.can_port)]
+        try:
+            super().start()
+        finally:
+            self.extra_args = base
+        return self
+
+    @property
+    def bus_kwargs(self) -> dict:
+        """The python-can arguments of the SITL bus (slcan over TCP; the bit rate is a setting the
+        adapter takes, not a limit of the TCP link)."""
+        if self.proc is None:
+            raise HilError("the sitl-can target is not started")
+        return {"interface": "slcan", "channel": f"socket://127.0.0.1:{self.can_port}", "bitrate": 500000}
+
+    @property
+    def address(self) -> str:
+        raise HilError("the sitl-can target is reached on CAN (connect()), not on a MAVLink address")
+
+    def connect(self):
+        from mecanum.link.canbus import CanLinkError
+        from mecanum.link.canclient import CanClient
+
+        try:
+            return CanClient(1, **self.bus_kwargs)
+        except CanLinkError as exc:
+            raise HilError(f"SITL's slcan adapter on port {self.can_port} cannot be opened: {exc}") from None
 
 
 class QemuTarget(Target):
@@ -215,40 +294,89 @@ class SerialTarget(Target):
 
 
 class CanTarget(Target):
-    """A robot on a CAN bus. The image's CAN adapter carries the trajectory upload and the
-    identity only; commands, teleop and telemetry are MAVLink's, so the scenarios cannot run
-    over CAN: start() says which part is missing (the interface, or the scenario transport)."""
+    """A robot on a CAN bus through python-can: ``bus_kwargs`` go to can.Bus (what is not given
+    comes from python-can's configuration), ``node_id`` addresses the robot (1 .. 127).
+    start() opens the bus and asks for the robot's identity (MEC_COMMAND IDENTIFY): no bus, or
+    no robot of that node answering, is TargetUnavailable with a sentence; a robot of another
+    protocol is HilError."""
 
     name = "can"
+    transport = "can"
+    wheel_hz = CAN_WHEEL_HZ
 
-    def __init__(self, interface: str, channel: str) -> None:
-        if not interface or not channel:
-            raise HilError("can target: give an interface and a channel, e.g. can:socketcan:can0")
-        self.interface = interface
-        self.channel = channel
+    def __init__(self, bus_kwargs: dict | None = None, node_id: int = 1, identity_timeout_s: float = 2.0) -> None:
+        from mecanum.link.can import NODE_MASK
+
+        if bus_kwargs is not None and not isinstance(bus_kwargs, dict):
+            raise HilError(f"can target: bus_kwargs must be a dict of can.Bus arguments, got {bus_kwargs!r}")
+        if isinstance(node_id, bool) or not isinstance(node_id, int) or not 1 <= node_id <= NODE_MASK:
+            raise HilError(f"can target: node must be an int in [1, {NODE_MASK}], got {node_id!r}")
+        self.bus_kwargs = dict(bus_kwargs or {})
+        self.node_id = node_id
+        self.identity_timeout_s = identity_timeout_s
+        self.identity: dict | None = None
+
+    def _where(self) -> str:
+        return ",".join(f"{k}={v}" for k, v in self.bus_kwargs.items()) or "(python-can's configuration)"
 
     def start(self) -> CanTarget:
-        try:
-            import can
+        from mecanum.link.canbus import CanLinkError
+        from mecanum.link.errors import ProtocolMismatchError
+        from mecanum.link.identity import check_identity
 
-            bus = can.Bus(interface=self.interface, channel=self.channel)
-        except Exception as exc:  # python-can raises per backend: name the cause
-            raise TargetUnavailable(f"cannot open CAN interface {self.interface} channel {self.channel}: "
-                                    f"{type(exc).__name__}: {exc}") from None
-        bus.shutdown()
-        raise TargetUnavailable(f"CAN {self.interface}:{self.channel} is there, but the HIL scenarios need "
-                                "commands, teleop and telemetry, which the firmware serves on MAVLink only "
-                                "(its CAN adapter carries upload and identity): run them on serial")
+        client = self.connect()
+        try:
+            try:
+                ident = client.link.identify(self.identity_timeout_s)
+            except CanLinkError:
+                raise TargetUnavailable(f"the CAN bus {self._where()} opens, but no robot of node {self.node_id} "
+                                        f"answers MEC_COMMAND(IDENTIFY) within {self.identity_timeout_s:g} s: "
+                                        "power the robot, check its node id (node=N) and the bit rate") from None
+        finally:
+            client.close()
+        try:
+            check_identity(ident)
+        except ProtocolMismatchError as exc:
+            raise HilError(f"the robot on CAN node {self.node_id} speaks another protocol: {exc}") from None
+        self.identity = ident
+        return self
 
     @property
     def address(self) -> str:
-        raise HilError("the CAN target has no MAVLink address")
+        raise HilError("the CAN target is reached on CAN (connect()), not on a MAVLink address")
+
+    def connect(self):
+        from mecanum.link.canbus import CanLinkError
+        from mecanum.link.canclient import CanClient
+
+        try:
+            return CanClient(self.node_id, **self.bus_kwargs)
+        except CanLinkError as exc:
+            raise TargetUnavailable(f"cannot open the CAN bus {self._where()}: {exc}") from None
+        except Exception as exc:  # python-can raises per backend: name the cause
+            raise TargetUnavailable(f"cannot open the CAN bus {self._where()}: {type(exc).__name__}: {exc}") from None
+
+
+def _can_target(spec: str, rest: str) -> CanTarget:
+    from mecanum.link.canbus import CanLinkError, parse_can_spec
+
+    if "=" not in rest and rest:
+        interface, sep, channel = rest.partition(":")
+        if not sep or not interface or not channel:
+            raise HilError(f"target {spec!r}: give can:SPEC (key=value,...) or can:INTERFACE:CHANNEL")
+        return CanTarget({"interface": interface, "channel": channel})
+    try:
+        kwargs = parse_can_spec(rest)
+    except CanLinkError as exc:
+        raise HilError(f"target {spec!r}: {exc}") from None
+    node = kwargs.pop("node", 1)
+    return CanTarget(kwargs, node)
 
 
 def parse_target(spec: str) -> Target:
-    """A target from its command-line form (TARGET_HELP). HilError for a malformed spec."""
+    """A target from its command-line form (TARGET_FORMS). HilError for a malformed spec."""
     if not isinstance(spec, str) or not spec:
-        raise HilError(f"target must be one of: {TARGET_HELP}; got {spec!r}")
+        raise HilError(f"target must be one of: {TARGET_FORMS}; got {spec!r}")
     kind, _, rest = spec.partition(":")
     if kind == "sitl" and not rest:
         return SitlTarget()
@@ -259,9 +387,8 @@ def parse_target(spec: str) -> Target:
         if baud and not baud.isdigit():
             raise HilError(f"target {spec!r}: baud must be a whole number, got {baud!r}")
         return SerialTarget(device, int(baud) if baud else 921600)
-    if kind == "can" and rest:
-        interface, sep, channel = rest.partition(":")
-        if not sep:
-            raise HilError(f"target {spec!r}: give can:INTERFACE:CHANNEL")
-        return CanTarget(interface, channel)
-    raise HilError(f"target must be one of: {TARGET_HELP}; got {spec!r}")
+    if kind == "sitl-can" and not rest:
+        return SitlCanTarget()
+    if kind == "can" and spec.startswith("can:"):
+        return _can_target(spec, rest)
+    raise HilError(f"target must be one of: {TARGET_FORMS}; got {spec!r}")

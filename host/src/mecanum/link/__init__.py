@@ -8,6 +8,7 @@
 ``identity``     the protocol-hash check of MEC_IDENTITY
 ``upload``       the host's side of the trajectory upload session (HostUpload)
 ``canbus``       the robot on any python-can bus, configured the python-can way (CanLink)
+``canclient``    the robot on CAN behind MavClient's interface (CanClient), for the HIL scenarios
 ``bench``        upload time and wire efficiency against the MAVLink mission protocol
 """
 
