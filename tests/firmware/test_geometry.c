@@ -6,8 +6,10 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <string.h>
 #include <cmocka.h>
 
+#include "mecanum/mec_params.h"
 #include "test_geometry_model.h"
 /* the set-time 128-bit arithmetic, checked against the compiler's __int128 */
 #include "../../firmware/core/src/mec_geom_wide.h"
@@ -263,6 +265,37 @@ static i128_t wrand(unsigned bits)
     return (wnext() & 1u) ? -(i128_t)u : (i128_t)u;
 }
 
+/*
+ * A nearly singular robot found by the parameter fuzz target (tests/fuzz/crashes/params/): the
+ * rank tests pass, but the back substitution of the QR factorisation overflowed int64 (undefined
+ * behaviour, reported by UBSan). Every intermediate is now checked, so the robot is refused with
+ * a stable code and nothing is written; the sanitizer builds of this test fail on any overflow.
+ */
+static void test_ill_conditioned_refused(void **state)
+{
+    static const int32_t x_um[4] = {2031616, -100000, 25, -100000};
+    static const int32_t y_um[4] = {50000, -50000, 50000, -50000};
+    static const int32_t roller_mdeg[4] = {45000, -45000, -45000, -44999};
+    mec_robot_params_t p;
+    mec_geom_t g;
+    mec_geom_t before;
+    mec_status_t st;
+    int i;
+    (void)state;
+    mec_param_defaults(&p);
+    for (i = 0; i < 4; ++i) {
+        p.wheel_x_um[i] = x_um[i];
+        p.wheel_y_um[i] = y_um[i];
+        p.roller_angle_mdeg[i] = roller_mdeg[i];
+    }
+    memset(&g, 0x5A, sizeof g);
+    before = g;
+    st = mec_geom_compute(&p, &g);
+    print_message("ill-conditioned robot: mec_geom_compute %d\n", (int)st);
+    assert_true((st == MEC_ERR_GEOM_CONDITION) || (st == MEC_ERR_GEOM_RANK));
+    assert_memory_equal(&g, &before, sizeof g);
+}
+
 static void test_wide_arithmetic(void **state)
 {
     int t;
@@ -307,7 +340,7 @@ int main(void)
         cmocka_unit_test(test_thesis_robot),  cmocka_unit_test(test_kit_robot),
         cmocka_unit_test(test_general_robot), cmocka_unit_test(test_random_robots),
         cmocka_unit_test(test_refusals),      cmocka_unit_test(test_deterministic),
-        cmocka_unit_test(test_wide_arithmetic),
+        cmocka_unit_test(test_wide_arithmetic), cmocka_unit_test(test_ill_conditioned_refused),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -50,6 +50,31 @@ static int64_t fx_divw(fx_ctx_t *cx, wide_t num, wide_t den)
     return fx_take(cx, st, &q);
 }
 
+/* v as int64_t, or 0 and the overflow flag when it does not fit (no implementation-defined
+ * conversion: a negative value is rebuilt from its complement) */
+static int64_t fx_narrow(fx_ctx_t *cx, wide_t v)
+{
+    const int neg = (v.lo >> 63) != 0u;
+    if (v.hi != (neg ? UINT64_MAX : 0u)) {
+        cx->overflow = 1;
+        return 0;
+    }
+    return neg ? -(int64_t)(~v.lo) - 1 : (int64_t)v.lo;
+}
+
+/* a - b, flagged instead of wrapping: in an ill-conditioned geometry the Q48 intermediates of
+ * the QR factorisation and its back substitution can each be near the int64 range */
+static int64_t fx_sub(fx_ctx_t *cx, int64_t a, int64_t b)
+{
+    return fx_narrow(cx, mec_geom_i128_sub(mec_geom_i128_from_s64(a), mec_geom_i128_from_s64(b)));
+}
+
+/* a + b, flagged instead of wrapping (as fx_sub) */
+static int64_t fx_add(fx_ctx_t *cx, int64_t a, int64_t b)
+{
+    return fx_narrow(cx, mec_geom_i128_add(mec_geom_i128_from_s64(a), mec_geom_i128_from_s64(b)));
+}
+
 /* a * b in Q48 */
 static int64_t fx_mul(fx_ctx_t *cx, int64_t a, int64_t b)
 {
@@ -105,9 +130,10 @@ static int32_t to_s32(fx_ctx_t *cx, int64_t v)
     return (int32_t)v;
 }
 
+/* |v|, INT64_MIN giving INT64_MAX (still "too large" for every bound it is compared with) */
 static int64_t abs64(int64_t v)
 {
-    return (v < 0) ? -v : v;
+    return (v >= 0) ? v : (v == INT64_MIN) ? INT64_MAX : -v;
 }
 
 /* ---- parameter checks ---------------------------------------------------------------------- */
@@ -216,7 +242,7 @@ static mec_status_t compute_kin(const mec_robot_params_t *p, kin_t *k, fx_ctx_t 
     }
     r01 = fx_dot4(cx, q[0], k->kt[1]);
     for (i = 0; i < 4; ++i) {
-        u[i] = k->kt[1][i] - fx_mul(cx, r01, q[0][i]);
+        u[i] = fx_sub(cx, k->kt[1][i], fx_mul(cx, r01, q[0][i]));
     }
     r11 = fx_norm4(u);
     /* relative rank test: what is left of a column after projection, against its length */
@@ -228,11 +254,11 @@ static mec_status_t compute_kin(const mec_robot_params_t *p, kin_t *k, fx_ctx_t 
     }
     r02 = fx_dot4(cx, q[0], k->kt[2]);
     for (i = 0; i < 4; ++i) {
-        u[i] = k->kt[2][i] - fx_mul(cx, r02, q[0][i]);
+        u[i] = fx_sub(cx, k->kt[2][i], fx_mul(cx, r02, q[0][i]));
     }
     r12 = fx_dot4(cx, q[1], u);
     for (i = 0; i < 4; ++i) {
-        u[i] -= fx_mul(cx, r12, q[1][i]);
+        u[i] = fx_sub(cx, u[i], fx_mul(cx, r12, q[1][i]));
     }
     r22 = fx_norm4(u);
     if ((r22 == 0) || (r22 < (fx_norm4(k->kt[2]) >> 20)) || (r22 < (FX_ONE >> 30))) {
@@ -251,7 +277,7 @@ static mec_status_t compute_kin(const mec_robot_params_t *p, kin_t *k, fx_ctx_t 
         for (kk = 0; kk < 3; ++kk) {
             const int64_t proj = q[kk][j];
             for (i = 0; i < 4; ++i) {
-                e[i] -= fx_mul(cx, proj, q[kk][i]);
+                e[i] = fx_sub(cx, e[i], fx_mul(cx, proj, q[kk][i]));
             }
         }
         nrm = fx_norm4(e);
@@ -282,8 +308,8 @@ static mec_status_t compute_kin(const mec_robot_params_t *p, kin_t *k, fx_ctx_t 
     /* back substitution: R_qr W = Q^T */
     for (i = 0; i < 4; ++i) {
         k->w[2][i] = fx_div(cx, q[2][i], r22);
-        k->w[1][i] = fx_div(cx, q[1][i] - fx_mul(cx, r12, k->w[2][i]), r11);
-        k->w[0][i] = fx_div(cx, q[0][i] - fx_mul(cx, r01, k->w[1][i]) - fx_mul(cx, r02, k->w[2][i]), r00);
+        k->w[1][i] = fx_div(cx, fx_sub(cx, q[1][i], fx_mul(cx, r12, k->w[2][i])), r11);
+        k->w[0][i] = fx_div(cx, fx_sub(cx, fx_sub(cx, q[0][i], fx_mul(cx, r01, k->w[1][i])), fx_mul(cx, r02, k->w[2][i])), r00);
     }
     return MEC_OK;
 }
@@ -410,7 +436,7 @@ mec_status_t mec_geom_compute(const mec_robot_params_t *params, mec_geom_t *geom
                 /* the same entries in Q40, for the fused voltage matrices below */
                 {
                     const int64_t jk40 = fx_ratio(&fc, jk48, e6, 0, rmu, (int64_t)1 << 8);
-                    ff40_acc[i][j] = fx_ratio(&fc, amr40, rmu, 0, e6, 1) + jk40;
+                    ff40_acc[i][j] = fx_add(&fc, fx_ratio(&fc, amr40, rmu, 0, e6, 1), jk40);
                     if (j < 2) {
                         ff40_cor[i][j] = jk40;
                     }
