@@ -17,6 +17,7 @@
 #include <string.h>
 
 #include "fuzz_common.h"
+#include "fuzz_ref16.h"
 #include "mec_link.h"
 #include "mecanum_can.h"
 #include "mecanum/mec_params.h"
@@ -50,21 +51,6 @@ static mec_status_t check_hook(void *ctx, const mec_traj_point_t *start, const m
     return mec_traj_load(&g_check_traj, start, segs, count, bad_index);
 }
 
-/* CRC-16/CCITT-FALSE, bit by bit, from its definition. */
-static uint16_t ref_crc16(const uint8_t *d, size_t n)
-{
-    uint16_t crc = 0xFFFFu;
-    size_t i;
-    int b;
-    for (i = 0u; i < n; ++i) {
-        crc = (uint16_t)(crc ^ (uint16_t)(d[i] << 8));
-        for (b = 0; b < 8; ++b) {
-            crc = (crc & 0x8000u) != 0u ? (uint16_t)(((uint32_t)crc << 1) ^ 0x1021u) : (uint16_t)((uint32_t)crc << 1);
-        }
-    }
-    return crc;
-}
-
 static uint16_t ref_check(uint16_t traj_id, uint16_t seq, const mec_traj_segment_t *rec)
 {
     uint8_t b[4u + MEC_UPLOAD_RECORD_BYTES];
@@ -73,7 +59,26 @@ static uint16_t ref_check(uint16_t traj_id, uint16_t seq, const mec_traj_segment
     b[2] = (uint8_t)(seq & 0xFFu);
     b[3] = (uint8_t)(seq >> 8);
     mec_upload_record_to_wire(rec, &b[4]);
-    return ref_crc16(b, sizeof b);
+    return fz_ref_crc16(b, sizeof b);
+}
+
+/* The last READY trajectory of each slot that mec_traj_load accepted, and the last parameter
+ * values found in range: both checks are functions of these bytes alone, so equal bytes (the
+ * usual case from one frame to the next) need no second check. */
+static mec_traj_segment_t g_verified[2][CAP];
+static uint32_t g_verified_n[2];
+static mec_robot_params_t g_ranged;
+static int g_ranged_valid;
+
+static void check_ready_loads(uint32_t slot, uint32_t n)
+{
+    const size_t bytes = (size_t)n * sizeof g_up.buf[slot][0];
+    if (g_verified_n[slot] == n && memcmp(g_verified[slot], g_up.buf[slot], bytes) == 0) {
+        return;
+    }
+    FZ_CHECK(mec_traj_load(&g_check_traj, &g_up.buf[slot][0].end, &g_up.buf[slot][1], n - 1u, NULL) == MEC_OK);
+    memcpy(g_verified[slot], g_up.buf[slot], bytes);
+    g_verified_n[slot] = n;
 }
 
 static void check_state(void)
@@ -86,14 +91,45 @@ static void check_state(void)
         if (s == MEC_UPLOAD_SLOT_READY) {
             const uint32_t n = g_up.slot_records[i];
             FZ_CHECK(n >= 2u && n <= CAP && g_up.buf[i][0].duration_us == 0u);
-            FZ_CHECK(mec_traj_load(&g_check_traj, &g_up.buf[i][0].end, &g_up.buf[i][1], n - 1u, NULL) == MEC_OK);
+            check_ready_loads(i, n);
         }
+    }
+    if (g_ranged_valid && memcmp(&g_ranged, &g_params, sizeof g_params) == 0) {
+        return;
     }
     for (i = 0u; i < (uint32_t)MEC_PARAM_COUNT; ++i) {
         int32_t v = 0;
         FZ_CHECK(mec_param_get(&g_params, i, &v) == MEC_OK);
         FZ_CHECK(v >= mec_param_table[i].min && v <= mec_param_table[i].max);
     }
+    g_ranged = g_params;
+    g_ranged_valid = 1;
+}
+
+/* The default parameters and their geometry, computed on the first input and copied on the
+ * others: mec_param_defaults and mec_geom_compute are functions of nothing else, and the first
+ * input checks that mec_geom_compute writes every byte of its result (computed over all-zero and
+ * over all-one bytes, the two must agree), so the copy equals a recomputation. */
+static mec_robot_params_t g_params0;
+static mec_geom_t g_geom0;
+static int g_geom0_valid;
+
+static void init_params(void)
+{
+    if (!g_geom0_valid) {
+        mec_param_defaults(&g_params);
+        memset(&g_geom, 0xFF, sizeof g_geom);
+        FZ_CHECK(mec_geom_compute(&g_params, &g_geom) == MEC_OK);
+        g_geom0 = g_geom;
+        memset(&g_geom, 0x00, sizeof g_geom);
+        FZ_CHECK(mec_geom_compute(&g_params, &g_geom) == MEC_OK);
+        FZ_CHECK(memcmp(&g_geom0, &g_geom, sizeof g_geom) == 0);
+        g_params0 = g_params;
+        g_geom0_valid = 1;
+        return;
+    }
+    memcpy(&g_params, &g_params0, sizeof g_params);
+    memcpy(&g_geom, &g_geom0, sizeof g_geom);
 }
 
 static void send_frame(uint32_t now, const mec_can_frame_t *f)
@@ -197,8 +233,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     uint32_t ops = 0u;
 
     FZ_CHECK(mec_upload_init(&g_up, &cfg, g_buf0, g_buf1, CAP, g_bits, WORDS) == MEC_OK);
-    mec_param_defaults(&g_params);
-    FZ_CHECK(mec_geom_compute(&g_params, &g_geom) == MEC_OK);
+    init_params();
     g_lp.params = &g_params;
     g_lp.geom = &g_geom;
     memset(&g_can, 0, sizeof g_can);

@@ -101,6 +101,31 @@ static void check_ranges(const mec_app_t *a)
     g_ranged_valid = 1;
 }
 
+/*
+ * The application as mec_app_init leaves it for this harness's fixed arguments (default
+ * parameters, zero pose and counts, g_up). mec_app_init clears the whole struct before filling
+ * it, so its result does not depend on what the struct held: restoring this copy is the same
+ * as calling it again, without recomputing the geometry every input. The first input checks
+ * that independence once (an init over all-zero and over all-one bytes must agree).
+ */
+static mec_app_t g_app0;
+static int g_app0_valid;
+
+static void init_app(const mec_robot_params_t *params, const mec_pose_t *pose)
+{
+    if (!g_app0_valid) {
+        memset(&g_app, 0xFF, sizeof g_app);
+        FZ_CHECK(mec_app_init(&g_app, params, pose, g_counts, &g_up) == MEC_OK);
+        g_app0 = g_app;
+        memset(&g_app, 0x00, sizeof g_app);
+        FZ_CHECK(mec_app_init(&g_app, params, pose, g_counts, &g_up) == MEC_OK);
+        FZ_CHECK(memcmp(&g_app0, &g_app, sizeof g_app) == 0);
+        g_app0_valid = 1;
+        return;
+    }
+    memcpy(&g_app, &g_app0, sizeof g_app);
+}
+
 static void check_state(void)
 {
     const mec_app_t *a = &g_app;
@@ -183,7 +208,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     g_sent = 0u;
     mec_param_defaults(&params);
     FZ_CHECK(mec_upload_init(&g_up, &cfg, g_buf0, g_buf1, CAP, g_bits, WORDS) == MEC_OK);
-    FZ_CHECK(mec_app_init(&g_app, &params, &pose, g_counts, &g_up) == MEC_OK);
+    init_app(&params, &pose);
     FZ_CHECK(mec_app_mav_init(&g_mav, &g_app, &ident, 1u, 1u, (uint8_t)MAVLINK_COMM_1, on_send, NULL) == MEC_OK);
     mavlink_reset_channel_status((uint8_t)MAVLINK_COMM_0);
     check_state();

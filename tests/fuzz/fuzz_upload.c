@@ -16,6 +16,7 @@
 #include <string.h>
 
 #include "fuzz_common.h"
+#include "fuzz_ref.h"
 #include "mecanum/mec_upload.h"
 
 enum { CAP = 9, WORDS = 1 };
@@ -42,11 +43,70 @@ static uint16_t t_id;
 static mec_traj_segment_t t_rec[CAP];
 static uint32_t t_count;
 
+/*
+ * Trajectories mec_traj_load accepted, by their exact bytes. mec_traj_load is a function of its
+ * start point, segments and count alone, so the harness's own checks (after an accepted END, on
+ * a take) reuse the verdict on identical bytes, above all the one the session's check hook
+ * obtained for the same trajectory a moment before, instead of loading it again. The hook itself
+ * always loads: its verdict is what the session acts on.
+ */
+enum { GOOD_N = 4 };
+typedef struct {
+    uint32_t count;
+    mec_traj_point_t start;
+    mec_traj_segment_t segs[CAP];
+} load_key_t;
+static load_key_t s_good[GOOD_N];
+static uint32_t s_good_n;
+
+static int make_key(load_key_t *k, const mec_traj_point_t *start, const mec_traj_segment_t *segs, uint32_t count)
+{
+    if (count > CAP) {
+        return 0;
+    }
+    memset(k, 0, sizeof *k);
+    k->count = count;
+    memcpy(&k->start, start, sizeof *start);
+    memcpy(k->segs, segs, count * sizeof segs[0]);
+    return 1;
+}
+
+static void remember_good(const load_key_t *k)
+{
+    s_good[s_good_n % GOOD_N] = *k;
+    s_good_n++;
+}
+
+/* mec_traj_load(...) == MEC_OK, from a remembered verdict on the same bytes when there is one. */
+static int load_accepts(const mec_traj_point_t *start, const mec_traj_segment_t *segs, uint32_t count)
+{
+    load_key_t k;
+    uint32_t i;
+    if (!make_key(&k, start, segs, count)) {
+        return mec_traj_load(&g_check_traj, start, segs, count, NULL) == MEC_OK;
+    }
+    for (i = 0u; i < GOOD_N && i < s_good_n; ++i) {
+        if (memcmp(&s_good[i], &k, sizeof k) == 0) {
+            return 1;
+        }
+    }
+    if (mec_traj_load(&g_check_traj, start, segs, count, NULL) != MEC_OK) {
+        return 0;
+    }
+    remember_good(&k);
+    return 1;
+}
+
 static mec_status_t check_hook(void *ctx, const mec_traj_point_t *start, const mec_traj_segment_t *segs,
                                uint32_t count, uint32_t *bad_index)
 {
+    const mec_status_t st = mec_traj_load(&g_check_traj, start, segs, count, bad_index);
+    load_key_t k;
     (void)ctx;
-    return mec_traj_load(&g_check_traj, start, segs, count, bad_index);
+    if (st == MEC_OK && make_key(&k, start, segs, count)) {
+        remember_good(&k);
+    }
+    return st;
 }
 
 static uint32_t ref_crc(const mec_traj_segment_t *recs, uint32_t n)
@@ -56,7 +116,7 @@ static uint32_t ref_crc(const mec_traj_segment_t *recs, uint32_t n)
     uint32_t i;
     for (i = 0u; i < n; ++i) {
         mec_upload_record_to_wire(&recs[i], w);
-        crc = fz_crc32(crc, w, sizeof w);
+        crc = fz_ref_crc32(crc, w, sizeof w);
     }
     return crc;
 }
@@ -121,7 +181,7 @@ static mec_status_t do_end(uint32_t now, uint16_t id)
         FZ_CHECK(s_have == (s_count >= 32u ? 0xFFFFFFFFu : (1u << s_count) - 1u));
         FZ_CHECK(ref_crc(s_rec, s_count) == s_crc);
         FZ_CHECK(s_rec[0].duration_us == 0u);
-        FZ_CHECK(mec_traj_load(&g_check_traj, &s_rec[0].end, &s_rec[1], s_count - 1u, NULL) == MEC_OK);
+        FZ_CHECK(load_accepts(&s_rec[0].end, &s_rec[1], s_count - 1u));
         for (i = 0u; i < 2u; ++i) {
             uint16_t sid = 0u;
             if (mec_upload_slot_state(&g_up, i, &sid) == MEC_UPLOAD_SLOT_READY && sid == id) {
@@ -152,7 +212,7 @@ static void do_take(uint16_t id)
         return;
     }
     FZ_CHECK(start != NULL && segs != NULL && count >= 1u && count < CAP);
-    FZ_CHECK(mec_traj_load(&g_check_traj, start, segs, count, NULL) == MEC_OK);
+    FZ_CHECK(load_accepts(start, segs, count));
     {
         /* the record 0 is the one holding *start */
         const mec_traj_segment_t *rec0 = segs - 1;
