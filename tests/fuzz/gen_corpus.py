@@ -165,9 +165,42 @@ def gen_traj() -> None:
     write("traj", "moving_turn", bytes([0]) + b"".join(record_bytes(r) for r in turn) + times)
 
 
+def gen_can_app() -> None:
+    """Seeds of fuzz_can_app.c: frames of its k_frames table (the first entries are CAN_IDS),
+    whole uploads by selector 0xF0 | k (the harness frames and checks them), ticks by 0xFF."""
+    db = cantools.database.load_file(str(ROOT / "shared/protocol/mecanum.dbc"))
+
+    def frame(name: str, **sig: int) -> bytes:
+        msg = db.get_message_by_name(name)
+        full = {s.name: 0 for s in msg.signals}
+        full.update(sig)
+        data = msg.encode(full, strict=False)
+        return bytes([CAN_IDS.index(name), 0, len(data)]) + data.ljust(8, b"\0")
+
+    def command(name: str, traj_id: int = 0) -> bytes:
+        return frame("MEC_COMMAND", command=CMD[name], traj_id=traj_id)
+
+    def ticks(n: int, wheel: int = 0) -> bytes:
+        return bytes([0xFF, n, wheel])
+
+    # upload k = 0 (trajectory 1) of 2 records: one rest-to-rest segment of 1 s, 50 mm in x
+    upload = bytes([0xF0, 0, 8, 50, 0, 0])
+    write("can_app", "run", command("ARM") + upload + command("START", 1) + ticks(250) * 4 + command("STOP") +
+          ticks(50))
+    write("can_app", "params", frame("MEC_PARAM_GET", index=0) + frame("MEC_PARAM_SET", index=2, value=0) +
+          frame("MEC_PARAM_GET", index=40) + command("IDENTIFY"))
+    write("can_app", "teleop", command("ARM") + frame("MEC_TELEOP", vx_mm_s=100) + ticks(100) + command("ESTOP") +
+          ticks(10) + command("CLEAR"))
+    # k & 8: three records (1.0 s and 0.5 s segments), byte 2 of frame 1 (record 0's x/y frame) xored
+    # with 1 (the input ends there): the robot must refuse that record, so no trajectory runs
+    write("can_app", "damaged_upload", command("ARM") + bytes([0xF8, 1, 8, 50, 0, 0, 3, 20, 0, 4, 1, 2]) +
+          command("START", 1) + ticks(100))
+
+
 def main() -> int:
     gen_mav()
     gen_can()
+    gen_can_app()
     gen_upload()
     gen_params()
     gen_traj()
