@@ -22,6 +22,9 @@
  *  - RUNNING or PAUSED only with a trajectory taken from the upload session (an ACTIVE buffer
  *    with the application's id), and an ACTIVE buffer always holds a trajectory that
  *    mec_traj_load accepts;
+ *  - a READY or ACTIVE trajectory is exactly one a BEGIN of this input announced: its CRC-32
+ *    (reference implementation) is one of theirs, so a damaged record never becomes runnable
+ *    (a session may complete from records sent under a later BEGIN of the same session);
  *  - the CAN side's parameter shadow equals the controller's parameters (a refused change is
  *    undone), and every parameter of both tables lies in its range;
  *  - a frame for another node changes nothing of the application or the upload session;
@@ -114,6 +117,70 @@ static void check_ranges(const mec_app_t *a)
     g_ranged_valid = 1;
 }
 
+/* Slot s READY or ACTIVE: 1 and the CRC-32 of its stored records' wire forms. */
+static int slot_runnable(uint32_t s, uint32_t *crc)
+{
+    uint16_t id = 0u;
+    const mec_upload_slot_state_t st = mec_upload_slot_state(&g_up, s, &id);
+    uint8_t w[MEC_UPLOAD_RECORD_BYTES];
+    uint32_t j;
+    uint32_t c = 0u;
+    if (!(st == MEC_UPLOAD_SLOT_READY || st == MEC_UPLOAD_SLOT_ACTIVE)) {
+        return 0;
+    }
+    FZ_CHECK(g_up.slot_records[s] <= CAP);
+    for (j = 0u; j < g_up.slot_records[s]; ++j) {
+        mec_upload_record_to_wire(&g_up.buf[s][j], w);
+        c = fz_crc32(c, w, sizeof w);
+    }
+    *crc = c;
+    return 1;
+}
+
+/* The CRC-32 announced by every BEGIN of this input that reached the robot (ours, raw or
+ * framed by send_upload): a runnable trajectory must be exactly one of them. */
+enum { MAX_ANNOUNCED = 2 * MAX_OPS };
+static uint32_t g_announced[MAX_ANNOUNCED];
+static uint32_t g_n_announced;
+
+static void note_begin(const mec_can_frame_t *f)
+{
+    struct mecanum_can_mec_traj_begin_t b;
+    if ((f->id & ~(uint32_t)MEC_CAN_NODE_MASK) != MECANUM_CAN_MEC_TRAJ_BEGIN_FRAME_ID || f->len > 8u ||
+        mecanum_can_mec_traj_begin_unpack(&b, f->data, f->len) != 0) {
+        return;
+    }
+    FZ_CHECK(g_n_announced < (uint32_t)MAX_ANNOUNCED);
+    g_announced[g_n_announced++] = b.crc32;
+}
+
+/* Each slot's bytes last found runnable with an announced CRC need no second check. */
+static mec_traj_segment_t g_crc_checked[2][CAP];
+static uint32_t g_crc_checked_n[2];
+
+static void check_runnable_announced(void)
+{
+    uint32_t s;
+    for (s = 0u; s < 2u; ++s) {
+        uint32_t crc = 0u;
+        uint32_t k;
+        int found = 0;
+        const size_t bytes = (size_t)g_up.slot_records[s] * sizeof g_up.buf[s][0];
+        if (!slot_runnable(s, &crc)) {
+            continue;
+        }
+        if (g_crc_checked_n[s] == g_up.slot_records[s] && memcmp(g_crc_checked[s], g_up.buf[s], bytes) == 0) {
+            continue;
+        }
+        for (k = 0u; k < g_n_announced; ++k) {
+            found |= (g_announced[k] == crc);
+        }
+        FZ_CHECK(found);
+        memcpy(g_crc_checked[s], g_up.buf[s], bytes);
+        g_crc_checked_n[s] = g_up.slot_records[s];
+    }
+}
+
 static void check_state(void)
 {
     const mec_app_t *a = &g_app;
@@ -139,6 +206,7 @@ static void check_state(void)
     }
     FZ_CHECK(memcmp(&g_can.params, &a->ctl.params, sizeof g_can.params) == 0);
     check_ranges(a);
+    check_runnable_announced();
 }
 
 /*
@@ -200,6 +268,9 @@ static void deliver(const mec_can_frame_t *f)
         app_before = g_app;
         up_before = g_up;
     }
+    if (!other) {
+        note_begin(f);
+    }
     mec_app_can_receive(&g_can, f);
     if (other) {
         FZ_CHECK(memcmp(&app_before, &g_app, sizeof g_app) == 0);
@@ -231,26 +302,6 @@ static uint16_t ref_check(uint16_t traj_id, uint16_t seq, const mec_traj_segment
     return fz_ref_crc16(b, sizeof b);
 }
 
-/* Slot s READY or ACTIVE under id: 1 and the CRC-32 of its stored records' wire forms. */
-static int slot_runnable(uint32_t s, uint16_t id, uint32_t *crc)
-{
-    uint16_t got_id = 0u;
-    const mec_upload_slot_state_t st = mec_upload_slot_state(&g_up, s, &got_id);
-    uint8_t w[MEC_UPLOAD_RECORD_BYTES];
-    uint32_t j;
-    uint32_t c = 0u;
-    if (!((st == MEC_UPLOAD_SLOT_READY || st == MEC_UPLOAD_SLOT_ACTIVE) && got_id == id)) {
-        return 0;
-    }
-    FZ_CHECK(g_up.slot_records[s] <= CAP);
-    for (j = 0u; j < g_up.slot_records[s]; ++j) {
-        mec_upload_record_to_wire(&g_up.buf[s][j], w);
-        c = fz_crc32(c, w, sizeof w);
-    }
-    *crc = c;
-    return 1;
-}
-
 static void send_upload(fz_in_t *in, uint8_t sel)
 {
     mec_traj_segment_t recs[CAP];
@@ -259,15 +310,11 @@ static void send_upload(fz_in_t *in, uint8_t sel)
     const uint16_t traj_id = (uint16_t)((sel & 7u) + 1u);
     const uint32_t n = (uint32_t)(fz_u8(in) % (CAP - 1u)) + 2u; /* records: start + 1 .. 8 */
     uint32_t i;
-    uint32_t bad_frame = 0xFFFFFFFFu;
+    uint32_t bad_frame = 0xFFFFFFFFu; /* none */
     uint8_t bad_byte = 0u;
     uint8_t bad_xor = 0u;
     struct mecanum_can_mec_traj_begin_t b;
     struct mecanum_can_mec_traj_end_t e;
-    uint32_t had_crc[2] = {0u, 0u};
-    int had[2];
-    had[0] = slot_runnable(0u, traj_id, &had_crc[0]);
-    had[1] = slot_runnable(1u, traj_id, &had_crc[1]);
     memset(recs, 0, sizeof recs);
     for (i = 1u; i < n; ++i) {
         const uint8_t dur = fz_u8(in);
@@ -332,18 +379,6 @@ static void send_upload(fz_in_t *in, uint8_t sel)
     }
     e.traj_id = traj_id;
     frame(MECANUM_CAN_MEC_TRAJ_END_FRAME_ID, d, mecanum_can_mec_traj_end_pack(d, &e, sizeof d));
-    {
-        /* Damaged or not, a runnable trajectory under this id is exactly what the CRC-32
-         * announced (a damaged record is caught by its check, or the change hit no value), or
-         * one that was runnable under this id before this upload, unchanged. */
-        uint32_t s;
-        for (s = 0u; s < 2u; ++s) {
-            uint32_t crc = 0u;
-            if (slot_runnable(s, traj_id, &crc)) {
-                FZ_CHECK(crc == b.crc32 || (had[0] && crc == had_crc[0]) || (had[1] && crc == had_crc[1]));
-            }
-        }
-    }
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -358,6 +393,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     memset(g_counts, 0, sizeof g_counts);
     g_ticks = 0u;
     g_sent = 0u;
+    g_n_announced = 0u;
+    g_crc_checked_n[0] = 0u;
+    g_crc_checked_n[1] = 0u;
     mec_param_defaults(&params);
     FZ_CHECK(mec_upload_init(&g_up, &cfg, g_buf0, g_buf1, CAP, g_bits, WORDS) == MEC_OK);
     init_all(&params, &pose, &ident);
