@@ -58,7 +58,7 @@ FUZZ_OBJ = $(FUZZ_OUT)/obj/$(subst /,_,$(patsubst $(ROOT)/%,%,$(patsubst $(BUILD
 FUZZ_ALL_SRCS := $(sort $(foreach t,$(FUZZ_TARGETS),$(FUZZ_SRCS_$(t))))
 # mecanum_can.h comes with the generated mecanum_can.c, and the adapters include it.
 FUZZ_DEPS := $(FW_HDRS) $(TR_C_DEPS) $(TR_GEN)/can/mecanum_can.c $(wildcard $(ROOT)/firmware/app/*.h) \
-             $(FUZZ_DIR)/fuzz_common.h $(FUZZ_DIR)/fuzz.mk
+             $(FUZZ_DIR)/fuzz_common.h $(FUZZ_DIR)/fuzz_app_check.h $(FUZZ_DIR)/fuzz.mk
 
 # The trajectory checks (mec_traj.c) keep comparison tracing in the traj target, whose subject
 # they are; the other targets link a copy without it (in the upload target they cost 60 % of the

@@ -16,13 +16,14 @@
  */
 #include <string.h>
 
+#include "fuzz_app_check.h"
 #include "fuzz_common.h"
 #include "fuzz_ref16.h"
 #include "mec_link.h"
 #include "mecanum_can.h"
 #include "mecanum/mec_params.h"
 
-enum { CAP = 9, WORDS = 1, NODE = 5 };
+enum { CAP = FZ_SLOT_CAP, WORDS = 1, NODE = 5 };
 
 static mec_upload_t g_up;
 static mec_traj_segment_t g_buf0[CAP];
@@ -65,21 +66,10 @@ static uint16_t ref_check(uint16_t traj_id, uint16_t seq, const mec_traj_segment
 /* The last READY trajectory of each slot that mec_traj_load accepted, and the last parameter
  * values found in range: both checks are functions of these bytes alone, so equal bytes (the
  * usual case from one frame to the next) need no second check. */
-static mec_traj_segment_t g_verified[2][CAP];
-static uint32_t g_verified_n[2];
+static fz_load_cache_t g_loads;
 static mec_robot_params_t g_ranged;
 static int g_ranged_valid;
 
-static void check_ready_loads(uint32_t slot, uint32_t n)
-{
-    const size_t bytes = (size_t)n * sizeof g_up.buf[slot][0];
-    if (g_verified_n[slot] == n && memcmp(g_verified[slot], g_up.buf[slot], bytes) == 0) {
-        return;
-    }
-    FZ_CHECK(mec_traj_load(&g_check_traj, &g_up.buf[slot][0].end, &g_up.buf[slot][1], n - 1u, NULL) == MEC_OK);
-    memcpy(g_verified[slot], g_up.buf[slot], bytes);
-    g_verified_n[slot] = n;
-}
 
 static void check_state(void)
 {
@@ -91,7 +81,7 @@ static void check_state(void)
         if (s == MEC_UPLOAD_SLOT_READY) {
             const uint32_t n = g_up.slot_records[i];
             FZ_CHECK(n >= 2u && n <= CAP && g_up.buf[i][0].duration_us == 0u);
-            check_ready_loads(i, n);
+            fz_check_slot_loads(&g_loads, &g_up, i, n);
         }
     }
     if (g_ranged_valid && memcmp(&g_ranged, &g_params, sizeof g_params) == 0) {

@@ -19,12 +19,13 @@
  */
 #include <string.h>
 
+#include "fuzz_app_check.h"
 #include "fuzz_common.h"
 #include "fuzz_mav_check.h"
 #include "mec_app_mav.h"
 #include "mecanum/mec_params.h"
 
-enum { CAP = 9, WORDS = 1, MAX_TICKS = 400 };
+enum { CAP = FZ_SLOT_CAP, WORDS = 1, MAX_TICKS = 400 };
 
 static mec_app_t g_app;
 static mec_upload_t g_up;
@@ -61,45 +62,8 @@ static void on_send(void *ctx, const mavlink_message_t *m)
     FZ_CHECK(fz_mav_parse_back(m, (uint8_t)MAVLINK_COMM_2) == 1u);
 }
 
-/* The last trajectory of each slot that mec_traj_load accepted, and the last parameter values
- * found in range: the checks are functions of these bytes alone, so equal bytes need no second
- * check (an ACTIVE buffer and the parameters rarely change between two checks). */
-static mec_traj_segment_t g_verified[2][CAP];
-static uint32_t g_verified_n[2];
-static mec_robot_params_t g_ranged_params;
-static int32_t g_ranged_app[MEC_APP_PARAM_COUNT];
-static int g_ranged_valid;
-
-static void check_active_loads(uint32_t slot, uint32_t n)
-{
-    const size_t bytes = (size_t)n * sizeof g_up.buf[slot][0];
-    if (g_verified_n[slot] == n && memcmp(g_verified[slot], g_up.buf[slot], bytes) == 0) {
-        return;
-    }
-    FZ_CHECK(mec_traj_load(&g_check_traj, &g_up.buf[slot][0].end, &g_up.buf[slot][1], n - 1u, NULL) == MEC_OK);
-    memcpy(g_verified[slot], g_up.buf[slot], bytes);
-    g_verified_n[slot] = n;
-}
-
-static void check_ranges(const mec_app_t *a)
-{
-    uint32_t i;
-    if (g_ranged_valid && memcmp(&g_ranged_params, &a->ctl.params, sizeof g_ranged_params) == 0 &&
-        memcmp(g_ranged_app, a->param, sizeof g_ranged_app) == 0) {
-        return;
-    }
-    for (i = 0u; i < (uint32_t)MEC_PARAM_COUNT; ++i) {
-        int32_t v = 0;
-        FZ_CHECK(mec_param_get(&a->ctl.params, i, &v) == MEC_OK);
-        FZ_CHECK(v >= mec_param_table[i].min && v <= mec_param_table[i].max);
-    }
-    for (i = 0u; i < (uint32_t)MEC_APP_PARAM_COUNT; ++i) {
-        FZ_CHECK(a->param[i] >= mec_app_param_table[i].min && a->param[i] <= mec_app_param_table[i].max);
-    }
-    g_ranged_params = a->ctl.params;
-    memcpy(g_ranged_app, a->param, sizeof g_ranged_app);
-    g_ranged_valid = 1;
-}
+static fz_load_cache_t g_loads;
+static fz_range_cache_t g_ranges;
 
 /*
  * The application as mec_app_init leaves it for this harness's fixed arguments (default
@@ -137,7 +101,7 @@ static void check_state(void)
         if (mec_upload_slot_state(&g_up, i, &id) == MEC_UPLOAD_SLOT_ACTIVE) {
             const uint32_t n = g_up.slot_records[i];
             FZ_CHECK(n >= 2u && n <= CAP);
-            check_active_loads(i, n);
+            fz_check_slot_loads(&g_loads, &g_up, i, n);
             if (id == a->active_id) {
                 active = 1u;
             }
@@ -150,7 +114,7 @@ static void check_state(void)
         FZ_CHECK(a->ctl.mode == MEC_CTL_IDLE);
     }
     FZ_CHECK(memcmp(&g_mav.params, &a->ctl.params, sizeof g_mav.params) == 0);
-    check_ranges(a);
+    fz_check_app_ranges(&g_ranges, a);
 }
 
 static void tick(void)
