@@ -11,6 +11,7 @@ Expected outcomes (docs/sitl.md, "Fault injection"):
 
 from __future__ import annotations
 
+import socket
 import time
 
 import pytest
@@ -102,6 +103,65 @@ def _command(c: MavClient, cmd: int, traj_id: int = 0, tries: int = 20) -> dict:
     raise TimeoutError(f"command {cmd} never acknowledged")
 
 
+def _listener() -> socket.socket:
+    s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    s.bind(("127.0.0.1", 0))
+    return s
+
+
+def test_proxy_reaches_a_robot_that_starts_listening_late():
+    robot = _listener()          # bound, not yet listening: connections are refused
+    port = robot.getsockname()[1]
+    try:
+        with LinkProxy(port) as proxy:
+            host = socket.create_connection(("127.0.0.1", proxy.port), timeout=5)
+            first = MavlinkCodec(255, 190).encode("MEC_COMMAND", {"target_system": 1, "target_component": 1,
+                                                                  "command": CMD["MEC_CMD_ARM"], "traj_id": 0})
+            host.sendall(first)      # a first command already on its way
+            time.sleep(0.4)
+            robot.listen(1)
+            conn, _ = robot.accept()
+            conn.settimeout(5)
+            assert conn.recv(256) == first    # nothing the host sent meanwhile is lost
+            conn.sendall(b"robot")
+            host.settimeout(5)
+            assert host.recv(16) == b"robot"
+            assert proxy.events == []
+            host.close()
+            conn.close()
+    finally:
+        robot.close()
+
+
+def test_proxy_closes_the_host_cleanly_when_the_robot_never_answers(monkeypatch):
+    robot = _listener()
+    port = robot.getsockname()[1]
+    monkeypatch.setattr(LinkProxy, "CONNECT_TIMEOUT_S", 0.3)
+    try:
+        with LinkProxy(port) as proxy:
+            host = socket.create_connection(("127.0.0.1", proxy.port), timeout=5)
+            host.settimeout(5)
+            assert host.recv(16) == b""        # an orderly close: nothing was unread
+            host.close()
+            assert len(proxy.events) == 1 and f"robot at 127.0.0.1:{port} refused the connection" in proxy.events[0]
+    finally:
+        robot.close()
+
+
+def test_sitl_serves_the_newest_of_connections_that_arrive_together(sitl):
+    """Connections queued before SITL's next poll (a readiness probe, a client that went away
+    without closing, a new client): the newest is served, however many wait."""
+    old = [socket.create_connection(("127.0.0.1", sitl.tcp_port), timeout=5) for _ in range(6)]
+    c = MavClient(sitl.address)
+    try:
+        assert c.command(CMD["MEC_CMD_ARM"])["error"] == 0
+    finally:
+        c.close()
+        for s in old:
+            s.close()
+
+
 def test_uploads_over_a_damaged_link_are_verified_or_refused():
     outcomes = []
     for k, seed in enumerate((11, 12, 13)):
@@ -179,7 +239,10 @@ def test_link_cut_during_an_upload_runs_nothing(sitl):
     with LinkProxy(sitl.tcp_port) as proxy:
         c = MavClient(proxy.address)
         try:
-            assert c.command(CMD["MEC_CMD_ARM"])["error"] == 0
+            try:
+                assert c.command(CMD["MEC_CMD_ARM"])["error"] == 0
+            except OSError as exc:      # before any damage: say which side ended the link
+                pytest.fail(f"the undamaged link failed ({exc}); proxy: {proxy.events}; SITL exit: {sitl.proc.poll()}")
             recs = run_records(2.0)
             from mecanum.link.upload import HostUpload
 

@@ -60,7 +60,7 @@ static int bind_local(int type, uint16_t port)
     a.sin_port = htons(port);
     a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
     if (bind(fd, (const struct sockaddr *)&a, sizeof a) != 0 || nonblocking(fd) != 0 ||
-        (type == SOCK_STREAM && listen(fd, 1) != 0)) {
+        (type == SOCK_STREAM && listen(fd, 8) != 0)) {
         (void)close(fd);
         return -1;
     }
@@ -226,18 +226,21 @@ static void rx_push(const uint8_t *d, size_t n)
 void sitl_hal_poll_io(void)
 {
     uint8_t buf[4096];
-    if (g_listen >= 0) {
+    /* One client at a time, as one serial port: a new connection replaces the old. Every
+     * waiting connection is taken in this poll, so the newest wins even when a readiness probe
+     * and a real client arrived together, and the queue never fills. */
+    while (g_listen >= 0) {
         const int c = accept(g_listen, NULL, NULL);
-        if (c >= 0) {
-            const int one = 1;
-            /* One client at a time, as one serial port: a new connection replaces the old. */
-            if (g_client >= 0) {
-                (void)close(g_client);
-            }
-            (void)nonblocking(c);
-            (void)setsockopt(c, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
-            g_client = c;
+        if (c < 0) {
+            break;
         }
+        const int one = 1;
+        if (g_client >= 0) {
+            (void)close(g_client);
+        }
+        (void)nonblocking(c);
+        (void)setsockopt(c, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+        g_client = c;
     }
     while (g_client >= 0) {
         const ssize_t n = recv(g_client, buf, sizeof buf, 0);

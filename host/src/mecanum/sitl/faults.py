@@ -150,7 +150,14 @@ class LinkProxy:
     MAVLink 2 frames go through ``up`` (host to robot) and ``down`` (robot to host) ``Damage``.
     ``cut()`` closes both connections and refuses new ones until ``restore()``: the link is gone,
     as an unplugged radio. Use as a context manager; the proxy runs in a thread.
+
+    For a new host connection the proxy tries to reach the robot for ``CONNECT_TIMEOUT_S``
+    before it gives up and closes the host's connection. ``events`` says why each pair of
+    connections ended.
     """
+
+    #: How long the proxy keeps trying to reach the robot for a new host connection.
+    CONNECT_TIMEOUT_S = 3.0
 
     def __init__(self, target_port: int, up: Damage | None = None, down: Damage | None = None) -> None:
         if isinstance(target_port, bool) or not isinstance(target_port, int) or not 1 <= target_port <= 65535:
@@ -172,6 +179,10 @@ class LinkProxy:
         self._n = 0
         self._buf = {"up": bytearray(), "down": bytearray()}
         self._idle_since = {"up": 0.0, "down": 0.0}
+        self._t0 = time.monotonic()
+        #: Why connections ended, oldest first ("1.234 s: robot closed its connection"): what a
+        #: failing test prints to tell a link fault from a robot fault.
+        self.events: list[str] = []
         self._thread = threading.Thread(target=self._run, name="link-proxy", daemon=True)
 
     @property
@@ -199,6 +210,7 @@ class LinkProxy:
         """The link goes: both connections close, nothing passes until restore()."""
         with self._lock:
             self._cut = True
+            self._event("link cut")
             self._drop_connections()
 
     def restore(self) -> None:
@@ -216,6 +228,9 @@ class LinkProxy:
         self._pending.clear()
         for b in self._buf.values():
             b.clear()
+
+    def _event(self, what: str) -> None:
+        self.events.append(f"{time.monotonic() - self._t0:.3f} s: {what}")
 
     def _queue(self, direction: str, items: list[tuple[float, bytes]], now: float) -> None:
         for d, fr in items:
@@ -245,6 +260,7 @@ class LinkProxy:
                         except OSError:
                             data = b""
                         if not data:
+                            self._event(("host" if direction == "up" else "robot") + " closed its connection")
                             self._drop_connections()
                             break
                         buf = self._buf[direction]
@@ -264,7 +280,8 @@ class LinkProxy:
                         continue
                     try:
                         dst.sendall(fr)
-                    except OSError:
+                    except OSError as exc:
+                        self._event(f"sending to the {'robot' if direction == 'up' else 'host'} failed: {exc}")
                         self._drop_connections()
                         break
 
@@ -276,11 +293,20 @@ class LinkProxy:
         if self._cut:
             c.close()
             return
-        try:
-            r = socket.create_connection(("127.0.0.1", self.target_port), timeout=1.0)
-        except OSError:
-            c.close()
-            return
+        # A robot that has just started (or is replacing its previous client) may not take the
+        # connection at the first attempt: retry for a while rather than reset a host whose
+        # first command is already on its way.
+        deadline = time.monotonic() + self.CONNECT_TIMEOUT_S
+        while True:
+            try:
+                r = socket.create_connection(("127.0.0.1", self.target_port), timeout=1.0)
+                break
+            except OSError as exc:
+                if time.monotonic() >= deadline or self._stop.is_set():
+                    self._event(f"robot at 127.0.0.1:{self.target_port} refused the connection: {exc}")
+                    c.close()
+                    return
+                time.sleep(0.05)
         self._drop_connections()
         for s in (c, r):
             s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
