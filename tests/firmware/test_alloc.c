@@ -14,22 +14,13 @@
 #include "mecanum/mec_alloc.h"
 #include "mecanum/mec_control.h"
 #include "test_geometry_model.h"
+#include "test_motion_inputs.h"
 
 static uint64_t rng = 0x13198A2E03707344u;
 static double urand(double lim)
 {
-    rng ^= rng >> 12;
-    rng ^= rng << 25;
-    rng ^= rng >> 27;
-    return ((double)((rng * 2685821657736338717u) >> 11) / 9007199254740992.0 * 2.0 - 1.0) * lim;
+    return urand_from(&rng, lim);
 }
-
-static int32_t q(double v, int frac)
-{
-    return (int32_t)lround(ldexp(v, frac));
-}
-
-typedef void (*robot_fn)(mec_robot_params_t *);
 
 static void check_feedforward(robot_fn robot, const char *name)
 {
@@ -43,24 +34,21 @@ static void check_feedforward(robot_fn robot, const char *name)
     assert_int_equal(g.ffv_fused, 1);
     model_build(&p, &md);
     for (t = 0; t < 20000; ++t) {
-        const double sp = fabs(urand(3.0));
-        const double dir = urand(3.14159265358979323846);
-        double nu[3] = {sp * cos(dir), sp * sin(dir), urand(10.0)};
-        double acc[3] = {urand(5.0), urand(5.0), urand(30.0)};
+        double nu[3];
+        double acc[3];
         double torque[4], volt[4];
         mec_body_vel_t v;
         mec_body_acc_t a;
         int32_t rate[4], m16[4], u16[4], f16[4];
         int i;
-        v.vx_q24_m_s = q(nu[0], 24);
-        v.vy_q24_m_s = q(nu[1], 24);
-        v.omega_q24_rad_s = q(nu[2], 24);
+        random_nu(&rng, nu);
+        acc[0] = urand(5.0);
+        acc[1] = urand(5.0);
+        acc[2] = urand(30.0);
+        quantise_nu(nu, &v);
         a.ax_q20_m_s2 = q(acc[0], 20);
         a.ay_q20_m_s2 = q(acc[1], 20);
         a.alpha_q20_rad_s2 = q(acc[2], 20);
-        nu[0] = v.vx_q24_m_s / 16777216.0;
-        nu[1] = v.vy_q24_m_s / 16777216.0;
-        nu[2] = v.omega_q24_rad_s / 16777216.0;
         acc[0] = a.ax_q20_m_s2 / 1048576.0;
         acc[1] = a.ay_q20_m_s2 / 1048576.0;
         acc[2] = a.alpha_q20_rad_s2 / 1048576.0;

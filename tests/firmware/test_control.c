@@ -185,19 +185,27 @@ static void run(mec_ctl_t *ctl, plant_t *pl, int bits, int ticks, run_t *r)
     r->odom_pos_err = hypot((double)ctl->odom.pose.x_q32_m / 4294967296.0 - pl->x, (double)ctl->odom.pose.y_q32_m / 4294967296.0 - pl->y);
 }
 
+/* ctl on its plant pl for the robot p (make_ctl), started on the drive make_traj(speed, turn)
+ * whose segments go to segs (they must outlive the run). */
+static void start_drive(mec_ctl_t *ctl, const mec_robot_params_t *p, plant_t *pl, double speed, double turn,
+                        mec_traj_segment_t segs[3])
+{
+    mec_traj_point_t start;
+    const int n = make_traj(&start, segs, speed, turn);
+    make_ctl(ctl, p, pl);
+    assert_int_equal(mec_control_start(ctl, &start, segs, (uint32_t)n, NULL), MEC_OK);
+}
+
 static void test_tracking(void **state)
 {
     mec_robot_params_t p;
     mec_ctl_t ctl;
     plant_t pl;
-    mec_traj_point_t start;
     mec_traj_segment_t segs[3];
     run_t r;
-    const int n = make_traj(&start, segs, 0.6, 1.5);
     (void)state;
     robot_kit(&p);
-    make_ctl(&ctl, &p, &pl);
-    assert_int_equal(mec_control_start(&ctl, &start, segs, (uint32_t)n, NULL), MEC_OK);
+    start_drive(&ctl, &p, &pl, 0.6, 1.5, segs);
     run(&ctl, &pl, p.encoder_bits, 3500, &r);
     r.final_pos_err = hypot(pl.x - segs[2].end.x_um * 1e-6, pl.y - segs[2].end.y_um * 1e-6);
     r.final_psi_err = fabs(pl.psi - segs[2].end.psi_urad * 1e-6);
@@ -212,33 +220,30 @@ static void test_tracking(void **state)
     assert_false(r.flags_or & (MEC_CTL_FLAG_SAT_SCALED | MEC_CTL_FLAG_ODOM_FAULT | MEC_CTL_FLAG_IDLE));
 }
 
-/* A 50 % heavier plant than the model: the PI has to make up the feedforward's error. */
-static void test_feedback_corrects_model_error(void **state)
+/* The kit robot with the rate gains kp, ki on a plant 50 % heavier than its model, along the
+ * trajectory of make_traj(1 m/s, 1 rad/s) for 3.5 s; the final position error is filled in. */
+static void run_heavy_kit(int32_t kp_uv_per_rad_s, int32_t ki_uv_per_rad, run_t *r)
 {
     mec_robot_params_t p;
     mec_ctl_t ctl;
     plant_t pl;
-    mec_traj_point_t start;
     mec_traj_segment_t segs[3];
+    robot_kit(&p);
+    p.rate_kp_uv_per_rad_s = kp_uv_per_rad_s;
+    p.rate_ki_uv_per_rad = ki_uv_per_rad;
+    start_drive(&ctl, &p, &pl, 1.0, 1.0, segs);
+    pl.mass_scale = 1.5;
+    run(&ctl, &pl, p.encoder_bits, 3500, r);
+    r->final_pos_err = hypot(pl.x - segs[2].end.x_um * 1e-6, pl.y - segs[2].end.y_um * 1e-6);
+}
+
+/* A 50 % heavier plant than the model: the PI has to make up the feedforward's error. */
+static void test_feedback_corrects_model_error(void **state)
+{
     run_t with_pi, without_pi;
-    const int n = make_traj(&start, segs, 1.0, 1.0);
     (void)state;
-    robot_kit(&p);
-    p.rate_kp_uv_per_rad_s = 0;
-    p.rate_ki_uv_per_rad = 0;
-    make_ctl(&ctl, &p, &pl);
-    pl.mass_scale = 1.5;
-    assert_int_equal(mec_control_start(&ctl, &start, segs, (uint32_t)n, NULL), MEC_OK);
-    run(&ctl, &pl, p.encoder_bits, 3500, &without_pi);
-    without_pi.final_pos_err = hypot(pl.x - segs[2].end.x_um * 1e-6, pl.y - segs[2].end.y_um * 1e-6);
-    robot_kit(&p);
-    p.rate_kp_uv_per_rad_s = 30000;
-    p.rate_ki_uv_per_rad = 3000000;
-    make_ctl(&ctl, &p, &pl);
-    pl.mass_scale = 1.5;
-    assert_int_equal(mec_control_start(&ctl, &start, segs, (uint32_t)n, NULL), MEC_OK);
-    run(&ctl, &pl, p.encoder_bits, 3500, &with_pi);
-    with_pi.final_pos_err = hypot(pl.x - segs[2].end.x_um * 1e-6, pl.y - segs[2].end.y_um * 1e-6);
+    run_heavy_kit(0, 0, &without_pi);
+    run_heavy_kit(30000, 3000000, &with_pi);
     print_message("model error: mean rate err without PI %.3g, with PI %.3g rad/s; final pos err %.3g, %.3g m\n",
                   without_pi.mean_rate_err, with_pi.mean_rate_err, without_pi.final_pos_err, with_pi.final_pos_err);
     /* the rate loop has no position term, so only the rate error is its business */
@@ -251,16 +256,13 @@ static void test_saturation_and_windup(void **state)
     mec_robot_params_t p;
     mec_ctl_t ctl;
     plant_t pl;
-    mec_traj_point_t start;
     mec_traj_segment_t segs[3];
     run_t r;
-    const int n = make_traj(&start, segs, 3.0, 6.0);
     int i;
     (void)state;
     robot_kit(&p);
     p.supply_limit_mv = 6000;
-    make_ctl(&ctl, &p, &pl);
-    assert_int_equal(mec_control_start(&ctl, &start, segs, (uint32_t)n, NULL), MEC_OK);
+    start_drive(&ctl, &p, &pl, 3.0, 6.0, segs);
     run(&ctl, &pl, p.encoder_bits, 1500, &r);
     assert_true(r.flags_or & MEC_CTL_FLAG_SAT_SCALED);
     assert_true(r.flags_or & MEC_CTL_FLAG_INTEG_HELD);

@@ -12,6 +12,15 @@
 
 #include "mecanum/mec_geometry.h"
 
+/* Wheel i at (x[i], y[i]) um in the body frame with roller angle d[i] mdeg (wheels as in the conventions). */
+static inline void robot_set_wheels(mec_robot_params_t *p, const int32_t x[MEC_WHEELS], const int32_t y[MEC_WHEELS],
+                                    const int32_t d[MEC_WHEELS])
+{
+    memcpy(p->wheel_x_um, x, sizeof p->wheel_x_um);
+    memcpy(p->wheel_y_um, y, sizeof p->wheel_y_um);
+    memcpy(p->roller_angle_mdeg, d, sizeof p->roller_angle_mdeg);
+}
+
 /* The thesis simulation robot (section 2.2) with a Maxon DCmax16S-like motor (section 2.5). */
 static inline void robot_thesis(mec_robot_params_t *p)
 {
@@ -19,9 +28,7 @@ static inline void robot_thesis(mec_robot_params_t *p)
     static const int32_t y[4] = {50000, -50000, 50000, -50000};
     static const int32_t d[4] = {45000, -45000, -45000, 45000};
     memset(p, 0, sizeof *p);
-    memcpy(p->wheel_x_um, x, sizeof x);
-    memcpy(p->wheel_y_um, y, sizeof y);
-    memcpy(p->roller_angle_mdeg, d, sizeof d);
+    robot_set_wheels(p, x, y, d);
     p->wheel_radius_um = 10000;
     p->mass_body_mg = 2000000;
     p->mass_wheel_mg = 50000;
@@ -50,9 +57,7 @@ static inline void robot_kit(mec_robot_params_t *p)
     static const int32_t y[4] = {112000, -88000, 112000, -88000};
     static const int32_t d[4] = {45000, -45000, -45000, 45000};
     robot_thesis(p);
-    memcpy(p->wheel_x_um, x, sizeof x);
-    memcpy(p->wheel_y_um, y, sizeof y);
-    memcpy(p->roller_angle_mdeg, d, sizeof d);
+    robot_set_wheels(p, x, y, d);
     p->wheel_radius_um = 50000;
     p->mass_body_mg = 4500000;
     p->mass_wheel_mg = 300000;
@@ -75,9 +80,7 @@ static inline void robot_general(mec_robot_params_t *p)
     static const int32_t y[4] = {70000, -60000, 85000, -55000};
     static const int32_t d[4] = {30000, -50000, -40000, 60000};
     robot_kit(p);
-    memcpy(p->wheel_x_um, x, sizeof x);
-    memcpy(p->wheel_y_um, y, sizeof y);
-    memcpy(p->roller_angle_mdeg, d, sizeof d);
+    robot_set_wheels(p, x, y, d);
     p->wheel_radius_um = 20000;
 }
 

@@ -236,186 +236,222 @@ static double wrap_pi(double a)
     return r - PI;
 }
 
-/* ---- kinematics ---------------------------------------------------------------------------- */
+/* ---- files of robots and their sections ------------------------------------------------------ */
 
-static void test_golden_kinematics(void **state)
+/* The robot a file last set with a ROBOT section; its name is "?" before the first. */
+typedef struct golden_robot {
+    char name[64];
+    mec_robot_params_t params;
+    mec_geom_t geom;
+} golden_robot_t;
+
+/* One kind of section (after its keyword): reads its records and checks every value. */
+typedef struct golden_section {
+    const char *keyword;
+    void (*replay)(vec_file_t *v, const golden_robot_t *robot);
+} golden_section_t;
+
+typedef struct golden_counts {
+    int robots;   /* ROBOT sections read */
+    int sections; /* other sections replayed */
+} golden_counts_t;
+
+/* Replays a file of ROBOT sections and sections of the given kinds; any other keyword fails. */
+static golden_counts_t replay_robot_file(const char *name, const char *kind, const golden_section_t *sections,
+                                         size_t n_sections)
 {
     vec_file_t v;
     char word[64];
-    char robot[64] = "?";
-    mec_robot_params_t params;
-    mec_geom_t geom;
-    int robots = 0;
-    (void)state;
-    vec_open(&v, "kinematics.vec", "kinematics");
+    golden_robot_t robot;
+    golden_counts_t counts = {0, 0};
+    memset(&robot, 0, sizeof robot);
+    robot.name[0] = '?';
+    vec_open(&v, name, kind);
     while (vec_keyword(&v, word)) {
+        size_t s = 0;
         if (strcmp(word, "ROBOT") == 0) {
-            vec_robot(&v, robot, &params, &geom);
-            robots++;
-        } else if (strcmp(word, "IK") == 0) {
-            const long long n = vec_int(&v);
-            long long r;
-            check_t c;
-            check_init(&c, "IK");
-            for (r = 0; r < n; ++r) {
-                mec_body_vel_t nu;
-                int32_t rate[MEC_WHEELS];
-                double want[4];
-                double tol;
-                int i;
-                nu.vx_q24_m_s = vec_i32(&v);
-                nu.vy_q24_m_s = vec_i32(&v);
-                nu.omega_q24_rad_s = vec_i32(&v);
-                for (i = 0; i < 4; ++i) want[i] = vec_real(&v);
-                tol = vec_real(&v);
-                mec_kin_inverse(&geom, &nu, rate);
-                for (i = 0; i < 4; ++i) check_value(&c, robot, (unsigned)r, i, fq(rate[i], MEC_FRAC_RATE), want[i], tol);
-                v.line_records++;
-            }
-            check_done(&c, robot);
-        } else if (strcmp(word, "FK") == 0) {
-            const long long n = vec_int(&v);
-            long long r;
-            check_t c;
-            check_t cr;
-            check_init(&c, "FK");
-            check_init(&cr, "residual");
-            for (r = 0; r < n; ++r) {
-                int32_t rate[MEC_WHEELS];
-                mec_body_vel_t nu;
-                double want[3];
-                double tol;
-                double res;
-                double tol_res;
-                int i;
-                for (i = 0; i < 4; ++i) rate[i] = vec_i32(&v);
-                for (i = 0; i < 3; ++i) want[i] = vec_real(&v);
-                tol = vec_real(&v);
-                res = vec_real(&v);
-                tol_res = vec_real(&v);
-                mec_kin_forward(&geom, rate, &nu);
-                check_value(&c, robot, (unsigned)r, 0, fq(nu.vx_q24_m_s, MEC_FRAC_VEL), want[0], tol);
-                check_value(&c, robot, (unsigned)r, 1, fq(nu.vy_q24_m_s, MEC_FRAC_VEL), want[1], tol);
-                check_value(&c, robot, (unsigned)r, 2, fq(nu.omega_q24_rad_s, MEC_FRAC_VEL), want[2], tol);
-                check_value(&cr, robot, (unsigned)r, 0, fq(mec_kin_residual(&geom, rate), MEC_FRAC_RATE), res, tol_res);
-                v.line_records++;
-            }
-            check_done(&c, robot);
-            check_done(&cr, robot);
-        } else {
+            vec_robot(&v, robot.name, &robot.params, &robot.geom);
+            counts.robots++;
+            continue;
+        }
+        while (s < n_sections && strcmp(word, sections[s].keyword) != 0) ++s;
+        if (s == n_sections) {
             print_error("%s: unknown section %s\n", v.path, word);
             fail();
         }
+        sections[s].replay(&v, &robot);
+        counts.sections++;
     }
     vec_close(&v);
-    assert_true(robots >= 2);
+    return counts;
+}
+
+#define GOLDEN_LEN(a) (sizeof(a) / sizeof((a)[0]))
+
+static void read_body_vel(vec_file_t *v, mec_body_vel_t *nu)
+{
+    nu->vx_q24_m_s = vec_i32(v);
+    nu->vy_q24_m_s = vec_i32(v);
+    nu->omega_q24_rad_s = vec_i32(v);
+}
+
+/* ---- kinematics ---------------------------------------------------------------------------- */
+
+static void replay_ik(vec_file_t *v, const golden_robot_t *robot)
+{
+    const long long n = vec_int(v);
+    long long r;
+    check_t c;
+    check_init(&c, "IK");
+    for (r = 0; r < n; ++r) {
+        mec_body_vel_t nu;
+        int32_t rate[MEC_WHEELS];
+        double want[4];
+        double tol;
+        int i;
+        read_body_vel(v, &nu);
+        for (i = 0; i < 4; ++i) want[i] = vec_real(v);
+        tol = vec_real(v);
+        mec_kin_inverse(&robot->geom, &nu, rate);
+        for (i = 0; i < 4; ++i) check_value(&c, robot->name, (unsigned)r, i, fq(rate[i], MEC_FRAC_RATE), want[i], tol);
+        v->line_records++;
+    }
+    check_done(&c, robot->name);
+}
+
+static void replay_fk(vec_file_t *v, const golden_robot_t *robot)
+{
+    const long long n = vec_int(v);
+    long long r;
+    check_t c;
+    check_t cr;
+    check_init(&c, "FK");
+    check_init(&cr, "residual");
+    for (r = 0; r < n; ++r) {
+        int32_t rate[MEC_WHEELS];
+        mec_body_vel_t nu;
+        double want[3];
+        double tol;
+        double res;
+        double tol_res;
+        int i;
+        for (i = 0; i < 4; ++i) rate[i] = vec_i32(v);
+        for (i = 0; i < 3; ++i) want[i] = vec_real(v);
+        tol = vec_real(v);
+        res = vec_real(v);
+        tol_res = vec_real(v);
+        mec_kin_forward(&robot->geom, rate, &nu);
+        check_value(&c, robot->name, (unsigned)r, 0, fq(nu.vx_q24_m_s, MEC_FRAC_VEL), want[0], tol);
+        check_value(&c, robot->name, (unsigned)r, 1, fq(nu.vy_q24_m_s, MEC_FRAC_VEL), want[1], tol);
+        check_value(&c, robot->name, (unsigned)r, 2, fq(nu.omega_q24_rad_s, MEC_FRAC_VEL), want[2], tol);
+        check_value(&cr, robot->name, (unsigned)r, 0, fq(mec_kin_residual(&robot->geom, rate), MEC_FRAC_RATE), res,
+                    tol_res);
+        v->line_records++;
+    }
+    check_done(&c, robot->name);
+    check_done(&cr, robot->name);
+}
+
+static void test_golden_kinematics(void **state)
+{
+    static const golden_section_t sections[] = {{"IK", replay_ik}, {"FK", replay_fk}};
+    (void)state;
+    assert_true(replay_robot_file("kinematics.vec", "kinematics", sections, GOLDEN_LEN(sections)).robots >= 2);
 }
 
 /* ---- allocation ---------------------------------------------------------------------------- */
 
+static void replay_ff(vec_file_t *v, const golden_robot_t *robot)
+{
+    const long long n = vec_int(v);
+    long long r;
+    check_t cu;
+    check_t cm;
+    check_init(&cu, "FF volts");
+    check_init(&cm, "FF torque");
+    for (r = 0; r < n; ++r) {
+        mec_body_vel_t nu;
+        mec_body_acc_t acc;
+        int32_t rate[MEC_WHEELS];
+        int32_t torque[MEC_WHEELS]; /* Q(MEC_FRAC_TORQUE_FF) N m */
+        int32_t volt[MEC_WHEELS];
+        double want_u[4];
+        double want_m[4];
+        double tol_u;
+        double tol_m;
+        int i;
+        read_body_vel(v, &nu);
+        acc.ax_q20_m_s2 = vec_i32(v);
+        acc.ay_q20_m_s2 = vec_i32(v);
+        acc.alpha_q20_rad_s2 = vec_i32(v);
+        for (i = 0; i < 4; ++i) want_u[i] = vec_real(v);
+        tol_u = vec_real(v);
+        for (i = 0; i < 4; ++i) want_m[i] = vec_real(v);
+        tol_m = vec_real(v);
+        mec_kin_inverse(&robot->geom, &nu, rate);
+        mec_alloc_torques(&robot->geom, &nu, &acc, torque);
+        mec_alloc_voltages(&robot->geom, torque, rate, volt);
+        for (i = 0; i < 4; ++i) {
+            check_value(&cu, robot->name, (unsigned)r, i, fq(volt[i], MEC_FRAC_VOLT), want_u[i], tol_u);
+            check_value(&cm, robot->name, (unsigned)r, i, fq(torque[i], MEC_FRAC_TORQUE_FF), want_m[i], tol_m);
+        }
+        v->line_records++;
+    }
+    check_done(&cu, robot->name);
+    check_done(&cm, robot->name);
+}
+
+static void replay_sat(vec_file_t *v, const golden_robot_t *robot)
+{
+    const long long n = vec_int(v);
+    long long r;
+    check_t c;
+    unsigned flag_errors = 0;
+    check_init(&c, "SAT volts");
+    for (r = 0; r < n; ++r) {
+        int32_t volt[MEC_WHEELS];
+        int32_t limit;
+        uint32_t want_flags;
+        uint32_t flags;
+        double want[4];
+        double tol;
+        int i;
+        int32_t peak = 0;
+        for (i = 0; i < 4; ++i) volt[i] = vec_i32(v);
+        limit = vec_i32(v);
+        want_flags = vec_u32(v);
+        for (i = 0; i < 4; ++i) want[i] = vec_real(v);
+        tol = vec_real(v);
+        flags = mec_alloc_saturate(&robot->geom, volt, limit);
+        if (flags != want_flags) {
+            if (flag_errors < 10) {
+                print_error("%s SAT record %ld: flags %lu, want %lu\n", robot->name, (long)r, (unsigned long)flags,
+                            (unsigned long)want_flags);
+            }
+            flag_errors++;
+        }
+        for (i = 0; i < 4; ++i) {
+            const int32_t a = volt[i] < 0 ? -volt[i] : volt[i];
+            if (a > peak) peak = a;
+            check_value(&c, robot->name, (unsigned)r, i, fq(volt[i], MEC_FRAC_VOLT), want[i], tol);
+        }
+        /* The limit holds exactly, not within a tolerance. */
+        if (peak > limit) {
+            print_error("%s SAT record %ld: max |U| %ld above the limit %ld\n", robot->name, (long)r, (long)peak,
+                        (long)limit);
+            flag_errors++;
+        }
+        v->line_records++;
+    }
+    check_done(&c, robot->name);
+    assert_int_equal(flag_errors, 0);
+}
+
 static void test_golden_alloc(void **state)
 {
-    vec_file_t v;
-    char word[64];
-    char robot[64] = "?";
-    mec_robot_params_t params;
-    mec_geom_t geom;
-    int robots = 0;
+    static const golden_section_t sections[] = {{"FF", replay_ff}, {"SAT", replay_sat}};
     (void)state;
-    vec_open(&v, "alloc.vec", "alloc");
-    while (vec_keyword(&v, word)) {
-        if (strcmp(word, "ROBOT") == 0) {
-            vec_robot(&v, robot, &params, &geom);
-            robots++;
-        } else if (strcmp(word, "FF") == 0) {
-            const long long n = vec_int(&v);
-            long long r;
-            check_t cu;
-            check_t cm;
-            check_init(&cu, "FF volts");
-            check_init(&cm, "FF torque");
-            for (r = 0; r < n; ++r) {
-                mec_body_vel_t nu;
-                mec_body_acc_t acc;
-                int32_t rate[MEC_WHEELS];
-                int32_t torque[MEC_WHEELS]; /* Q(MEC_FRAC_TORQUE_FF) N m */
-                int32_t volt[MEC_WHEELS];
-                double want_u[4];
-                double want_m[4];
-                double tol_u;
-                double tol_m;
-                int i;
-                nu.vx_q24_m_s = vec_i32(&v);
-                nu.vy_q24_m_s = vec_i32(&v);
-                nu.omega_q24_rad_s = vec_i32(&v);
-                acc.ax_q20_m_s2 = vec_i32(&v);
-                acc.ay_q20_m_s2 = vec_i32(&v);
-                acc.alpha_q20_rad_s2 = vec_i32(&v);
-                for (i = 0; i < 4; ++i) want_u[i] = vec_real(&v);
-                tol_u = vec_real(&v);
-                for (i = 0; i < 4; ++i) want_m[i] = vec_real(&v);
-                tol_m = vec_real(&v);
-                mec_kin_inverse(&geom, &nu, rate);
-                mec_alloc_torques(&geom, &nu, &acc, torque);
-                mec_alloc_voltages(&geom, torque, rate, volt);
-                for (i = 0; i < 4; ++i) {
-                    check_value(&cu, robot, (unsigned)r, i, fq(volt[i], MEC_FRAC_VOLT), want_u[i], tol_u);
-                    check_value(&cm, robot, (unsigned)r, i, fq(torque[i], MEC_FRAC_TORQUE_FF), want_m[i], tol_m);
-                }
-                v.line_records++;
-            }
-            check_done(&cu, robot);
-            check_done(&cm, robot);
-        } else if (strcmp(word, "SAT") == 0) {
-            const long long n = vec_int(&v);
-            long long r;
-            check_t c;
-            unsigned flag_errors = 0;
-            check_init(&c, "SAT volts");
-            for (r = 0; r < n; ++r) {
-                int32_t volt[MEC_WHEELS];
-                int32_t limit;
-                uint32_t want_flags;
-                uint32_t flags;
-                double want[4];
-                double tol;
-                int i;
-                int32_t peak = 0;
-                for (i = 0; i < 4; ++i) volt[i] = vec_i32(&v);
-                limit = vec_i32(&v);
-                want_flags = vec_u32(&v);
-                for (i = 0; i < 4; ++i) want[i] = vec_real(&v);
-                tol = vec_real(&v);
-                flags = mec_alloc_saturate(&geom, volt, limit);
-                if (flags != want_flags) {
-                    if (flag_errors < 10) {
-                        print_error("%s SAT record %ld: flags %lu, want %lu\n", robot, (long)r, (unsigned long)flags,
-                                    (unsigned long)want_flags);
-                    }
-                    flag_errors++;
-                }
-                for (i = 0; i < 4; ++i) {
-                    const int32_t a = volt[i] < 0 ? -volt[i] : volt[i];
-                    if (a > peak) peak = a;
-                    check_value(&c, robot, (unsigned)r, i, fq(volt[i], MEC_FRAC_VOLT), want[i], tol);
-                }
-                /* The limit holds exactly, not within a tolerance. */
-                if (peak > limit) {
-                    print_error("%s SAT record %ld: max |U| %ld above the limit %ld\n", robot, (long)r, (long)peak,
-                                (long)limit);
-                    flag_errors++;
-                }
-                v.line_records++;
-            }
-            check_done(&c, robot);
-            assert_int_equal(flag_errors, 0);
-        } else {
-            print_error("%s: unknown section %s\n", v.path, word);
-            fail();
-        }
-    }
-    vec_close(&v);
-    assert_true(robots >= 2);
+    assert_true(replay_robot_file("alloc.vec", "alloc", sections, GOLDEN_LEN(sections)).robots >= 2);
 }
 
 /* ---- trajectories ---------------------------------------------------------------------------- */
@@ -514,76 +550,64 @@ static void test_golden_traj(void **state)
 
 /* ---- odometry ---------------------------------------------------------------------------- */
 
-static void test_golden_odometry(void **state)
+static void replay_odom(vec_file_t *v, const golden_robot_t *robot)
 {
-    vec_file_t v;
+    const int32_t mode = vec_i32(v);
+    const int32_t bits = vec_i32(v);
+    const long long steps = vec_int(v);
     char word[64];
-    char robot[64] = "?";
-    mec_robot_params_t params;
-    mec_geom_t geom;
-    int runs = 0;
-    (void)state;
-    vec_open(&v, "odometry.vec", "odometry");
-    while (vec_keyword(&v, word)) {
-        if (strcmp(word, "ROBOT") == 0) {
-            vec_robot(&v, robot, &params, &geom);
-        } else if (strcmp(word, "ODOM") == 0) {
-            const int32_t mode = vec_i32(&v);
-            const int32_t bits = vec_i32(&v);
-            const long long steps = vec_int(&v);
-            mec_odom_t odom;
-            mec_pose_t pose;
-            uint32_t counts[MEC_WHEELS];
-            long long k;
-            int i;
-            check_t cp;
-            check_t ch;
-            check_init(&cp, "odom pos");
-            check_init(&ch, "odom psi");
-            assert_int_equal(params.odom_integration, mode);
-            assert_int_equal(params.encoder_bits, bits);
-            vec_expect(&v, "POSE", word);
-            pose.x_q32_m = (int64_t)vec_int(&v);
-            pose.y_q32_m = (int64_t)vec_int(&v);
-            pose.heading = (uint64_t)vec_uint(&v);
-            vec_expect(&v, "COUNTS", word);
-            for (i = 0; i < 4; ++i) counts[i] = vec_u32(&v);
-            assert_int_equal(mec_odom_configure(&odom, &params, &geom), MEC_OK);
-            assert_int_equal(mec_odom_reset(&odom, &pose, counts), MEC_OK);
-            for (k = 0; k < steps; ++k) {
-                double want[3];
-                double tol_pos;
-                double tol_psi;
-                double x;
-                double y;
-                double psi;
-                mec_status_t st;
-                for (i = 0; i < 4; ++i) counts[i] = vec_u32(&v);
-                for (i = 0; i < 3; ++i) want[i] = vec_real(&v);
-                tol_pos = vec_real(&v);
-                tol_psi = vec_real(&v);
-                st = mec_odom_update(&odom, counts);
-                if (st != MEC_OK) {
-                    print_error("%s odometry step %lld refused with %ld\n", robot, k, (long)st);
-                    fail();
-                }
-                x = fq(odom.pose.x_q32_m, MEC_FRAC_POS);
-                y = fq(odom.pose.y_q32_m, MEC_FRAC_POS);
-                psi = (double)odom.pose.heading / 18446744073709551616.0 * 2 * PI;
-                check_value(&cp, robot, (unsigned)k, 0, hypot(x - want[0], y - want[1]), 0.0, tol_pos);
-                check_value(&ch, robot, (unsigned)k, 2, wrap_pi(psi - want[2]), 0.0, tol_psi);
-                v.line_records++;
-            }
-            check_done(&cp, robot);
-            check_done(&ch, robot);
-            runs++;
-        } else {
-            print_error("%s: unknown section %s\n", v.path, word);
+    mec_odom_t odom;
+    mec_pose_t pose;
+    uint32_t counts[MEC_WHEELS];
+    long long k;
+    int i;
+    check_t cp;
+    check_t ch;
+    check_init(&cp, "odom pos");
+    check_init(&ch, "odom psi");
+    assert_int_equal(robot->params.odom_integration, mode);
+    assert_int_equal(robot->params.encoder_bits, bits);
+    vec_expect(v, "POSE", word);
+    pose.x_q32_m = (int64_t)vec_int(v);
+    pose.y_q32_m = (int64_t)vec_int(v);
+    pose.heading = (uint64_t)vec_uint(v);
+    vec_expect(v, "COUNTS", word);
+    for (i = 0; i < 4; ++i) counts[i] = vec_u32(v);
+    assert_int_equal(mec_odom_configure(&odom, &robot->params, &robot->geom), MEC_OK);
+    assert_int_equal(mec_odom_reset(&odom, &pose, counts), MEC_OK);
+    for (k = 0; k < steps; ++k) {
+        double want[3];
+        double tol_pos;
+        double tol_psi;
+        double x;
+        double y;
+        double psi;
+        mec_status_t st;
+        for (i = 0; i < 4; ++i) counts[i] = vec_u32(v);
+        for (i = 0; i < 3; ++i) want[i] = vec_real(v);
+        tol_pos = vec_real(v);
+        tol_psi = vec_real(v);
+        st = mec_odom_update(&odom, counts);
+        if (st != MEC_OK) {
+            print_error("%s odometry step %lld refused with %ld\n", robot->name, k, (long)st);
             fail();
         }
+        x = fq(odom.pose.x_q32_m, MEC_FRAC_POS);
+        y = fq(odom.pose.y_q32_m, MEC_FRAC_POS);
+        psi = (double)odom.pose.heading / 18446744073709551616.0 * 2 * PI;
+        check_value(&cp, robot->name, (unsigned)k, 0, hypot(x - want[0], y - want[1]), 0.0, tol_pos);
+        check_value(&ch, robot->name, (unsigned)k, 2, wrap_pi(psi - want[2]), 0.0, tol_psi);
+        v->line_records++;
     }
-    vec_close(&v);
-    assert_true(runs >= 1);
+    check_done(&cp, robot->name);
+    check_done(&ch, robot->name);
+}
+
+static void test_golden_odometry(void **state)
+{
+    static const golden_section_t sections[] = {{"ODOM", replay_odom}};
+    (void)state;
+    assert_true(replay_robot_file("odometry.vec", "odometry", sections, GOLDEN_LEN(sections)).sections >= 1);
 }
 
 int main(void)

@@ -12,34 +12,15 @@
 
 #include "mecanum/mec_kinematics.h"
 #include "test_geometry_model.h"
+#include "test_motion_inputs.h"
 /* the per-tick primitives, including the Cortex-M0+ form of the multiply, on this host */
 #include "../../firmware/core/src/mec_ctl_fast.h"
 
 static uint64_t rng = 0x243F6A8885A308D3u;
 static double urand(double lim)
 {
-    rng ^= rng >> 12;
-    rng ^= rng << 25;
-    rng ^= rng >> 27;
-    return ((double)((rng * 2685821657736338717u) >> 11) / 9007199254740992.0 * 2.0 - 1.0) * lim;
+    return urand_from(&rng, lim);
 }
-
-static int32_t q(double v, int frac)
-{
-    return (int32_t)lround(ldexp(v, frac));
-}
-
-static void random_nu(double nu[3])
-{
-    /* body speed up to 3 m/s in any direction, yaw rate up to 10 rad/s */
-    const double sp = fabs(urand(3.0));
-    const double dir = urand(3.14159265358979323846);
-    nu[0] = sp * cos(dir);
-    nu[1] = sp * sin(dir);
-    nu[2] = urand(10.0);
-}
-
-typedef void (*robot_fn)(mec_robot_params_t *);
 
 static void check_ik_fk(robot_fn robot, const char *name)
 {
@@ -57,19 +38,13 @@ static void check_ik_fk(robot_fn robot, const char *name)
         mec_body_vel_t back;
         int32_t r16[4];
         int i;
-        random_nu(nu);
+        random_nu(&rng, nu);
         if (t < 8) { /* the corners of the envelope */
             nu[0] = (t & 1) ? 3.0 : -3.0;
             nu[1] = 0.0;
             nu[2] = (t & 2) ? 10.0 : -10.0;
         }
-        v.vx_q24_m_s = q(nu[0], 24);
-        v.vy_q24_m_s = q(nu[1], 24);
-        v.omega_q24_rad_s = q(nu[2], 24);
-        /* the reference sees the same (quantised) input */
-        nu[0] = v.vx_q24_m_s / 16777216.0;
-        nu[1] = v.vy_q24_m_s / 16777216.0;
-        nu[2] = v.omega_q24_rad_s / 16777216.0;
+        quantise_nu(nu, &v); /* the reference sees the same (quantised) input */
         model_ik(&md, nu, rate);
         mec_kin_inverse(&g, &v, r16);
         for (i = 0; i < 4; ++i) max_ik = fmax(max_ik, fabs(r16[i] / 65536.0 - rate[i]));
@@ -114,7 +89,7 @@ static void test_residual_of_slip(void **state)
         const double slip = urand(50.0);
         int32_t r16[4];
         int i;
-        random_nu(nu);
+        random_nu(&rng, nu);
         model_ik(&md, nu, rate);
         for (i = 0; i < 4; ++i) r16[i] = q(rate[i] + slip * md.n[i], 16);
         assert_true(fabs(mec_kin_residual(&g, r16) / 65536.0 - slip) < 1e-4);

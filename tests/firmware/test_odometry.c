@@ -194,6 +194,24 @@ static mec_pose_t make_pose(double x, double y, double psi)
     return p;
 }
 
+/* The reference's pose at the core's pose p (its heading to the 32 bits make_pose sets). */
+static ref_pose_t ref_pose_of(const mec_pose_t *p)
+{
+    ref_pose_t rp;
+    rp.x = (double)p->x_q32_m / TWO32;
+    rp.y = (double)p->y_q32_m / TWO32;
+    rp.psi = (double)(p->heading >> 32) / 4294967296.0 * 2.0 * PI;
+    return rp;
+}
+
+/* The robot p set up (setup_robot) with its odometry reset to start at the counts c. */
+static void start_robot(mec_robot_params_t *p, mec_geom_t *g, mec_odom_t *o, const mec_pose_t *start,
+                        const uint32_t c[4])
+{
+    setup_robot(p, g, o);
+    assert_int_equal(mec_odom_reset(o, start, c), MEC_OK);
+}
+
 /* ---- tests ----------------------------------------------------------------------------- */
 
 static void test_configure_refuses(void **state)
@@ -268,13 +286,8 @@ static void drive_one_hour(void (*robot)(mec_robot_params_t *), int exact, long 
     p.odom_integration = exact ? MEC_ODOM_EXACT : MEC_ODOM_MIDPOINT;
     setup_robot(&p, &g, &o);
     ref_build(&p, &r);
-    rp.x = 700.0;
-    rp.y = -700.0;
-    rp.psi = 2.5;
-    start = make_pose(rp.x, rp.y, rp.psi);
-    rp.x = (double)start.x_q32_m / TWO32;
-    rp.y = (double)start.y_q32_m / TWO32;
-    rp.psi = (double)(start.heading >> 32) / 4294967296.0 * 2.0 * PI;
+    start = make_pose(700.0, -700.0, 2.5);
+    rp = ref_pose_of(&start);
     /* start the counters near their wrap so that it happens early */
     for (i = 0; i < 4; i++) {
         raw[i] = (p.encoder_bits == 16) ? 65000u : 4294967000u;
@@ -405,8 +418,7 @@ static void test_refused_steps(void **state)
     uint32_t c[4] = {0u, 0u, 0u, 0u};
     (void)state;
     robot_kit(&p); /* 32-bit counters */
-    setup_robot(&p, &g, &o);
-    assert_int_equal(mec_odom_reset(&o, &start, c), MEC_OK);
+    start_robot(&p, &g, &o, &start, c);
     /* a delta beyond MEC_ODOM_MAX_DELTA_COUNTS */
     c[2] = (uint32_t)MEC_ODOM_MAX_DELTA_COUNTS + 1u;
     before = o.pose;
@@ -446,9 +458,8 @@ static void test_velocity_and_slip(void **state)
     int k;
     (void)state;
     robot_general(&p);
-    setup_robot(&p, &g, &o);
+    start_robot(&p, &g, &o, &start, c);
     ref_build(&p, &r);
-    assert_int_equal(mec_odom_reset(&o, &start, c), MEC_OK);
     for (i = 0; i < 4; i++) {
         c[i] += (uint32_t)d[i];
         rate[i] = d[i] * r.rad_per_count / r.period_s;
@@ -482,20 +493,16 @@ static void test_large_deltas(void **state)
     mec_geom_t g;
     mec_odom_t o;
     ref_robot_t r;
-    ref_pose_t rp = {3.0, -4.0, 1.0};
     const mec_pose_t start = make_pose(3.0, -4.0, 1.0);
+    ref_pose_t rp = ref_pose_of(&start);
     uint32_t c[4] = {0u, 0u, 0u, 0u};
     int t;
     int i;
     (void)state;
     robot_thesis(&p);
     p.encoder_bits = 32;
-    setup_robot(&p, &g, &o);
+    start_robot(&p, &g, &o, &start, c);
     ref_build(&p, &r);
-    rp.x = (double)start.x_q32_m / TWO32;
-    rp.y = (double)start.y_q32_m / TWO32;
-    rp.psi = (double)(start.heading >> 32) / 4294967296.0 * 2.0 * PI;
-    assert_int_equal(mec_odom_reset(&o, &start, c), MEC_OK);
     for (t = 0; t < 3; t++) {
         double s = 0.0;
         for (i = 0; i < 4; i++) {
@@ -528,9 +535,8 @@ static void test_exact_arc(void **state)
     robot_kit(&p);
     p.odom_integration = MEC_ODOM_EXACT;
     p.control_period_us = 20000; /* large steps: 50 Hz, so the arc correction matters */
-    setup_robot(&p, &g, &o);
+    start_robot(&p, &g, &o, &start, c);
     ref_build(&p, &r);
-    assert_int_equal(mec_odom_reset(&o, &start, c), MEC_OK);
     for (i = 0; i < 4; i++) {
         /* wheel steps of v_x = 1 m/s with omega = 2 rad/s for 20 ms, rounded to counts */
         d[i] = (int32_t)lround((r.k[i][0] * 1.0 + r.k[i][2] * 2.0) * 0.02 / r.rad_per_count);

@@ -109,6 +109,18 @@ static void check_ref_against(const mec_traj_ref_t *r, double ref[3][3], const c
     }
 }
 
+/* a and b give the same reference now, byte for byte (padding zeroed on both sides). */
+static void assert_same_ref(const mec_traj_t *a, const mec_traj_t *b)
+{
+    mec_traj_ref_t ra;
+    mec_traj_ref_t rb;
+    memset(&ra, 0, sizeof ra);
+    memset(&rb, 0, sizeof rb);
+    mec_traj_eval(a, &ra);
+    mec_traj_eval(b, &rb);
+    assert_memory_equal(&ra, &rb, sizeof ra);
+}
+
 /* Random multi-segment trajectories, evaluated tick by tick against the reference. */
 static void test_against_reference(void **state)
 {
@@ -241,19 +253,11 @@ static void test_end_states_and_seek(void **state)
     for (t = 0; t < 1234567u; t += 1000u) {
         (void)mec_traj_advance(&a, (t + 1000u <= 1234567u) ? 1000u : (uint32_t)(1234567u - t));
     }
-    {
-        mec_traj_ref_t ra;
-        mec_traj_ref_t rb;
-        memset(&ra, 0, sizeof ra); /* padding */
-        memset(&rb, 0, sizeof rb);
-        mec_traj_eval(&a, &ra);
-        mec_traj_eval(&b, &rb);
-        assert_memory_equal(&ra, &rb, sizeof ra);
-        assert_int_equal(a.time_us, 1234567u);
-        assert_int_equal(a.index, 0u);
-        assert_int_equal(b.index, 0u);
-        assert_int_equal(b.elapsed_us, 1234567u);
-    }
+    assert_same_ref(&a, &b);
+    assert_int_equal(a.time_us, 1234567u);
+    assert_int_equal(a.index, 0u);
+    assert_int_equal(b.index, 0u);
+    assert_int_equal(b.elapsed_us, 1234567u);
     /* one advance longer than several segments carries over */
     mec_traj_seek(&b, 0);
     assert_int_equal(mec_traj_advance(&b, 2001500u), 0u);
@@ -291,27 +295,13 @@ static void test_cached_is_identical(void **state)
     assert_int_equal(mec_traj_load(&a, &start, segs, 4, NULL), MEC_OK);
     assert_int_equal(mec_traj_load_cached(&b, &start, segs, 4, cache, &bad), MEC_OK);
     for (t = 0; t < 2000; ++t) {
-        mec_traj_ref_t ra;
-        mec_traj_ref_t rb;
-        memset(&ra, 0, sizeof ra);
-        memset(&rb, 0, sizeof rb);
-        mec_traj_eval(&a, &ra);
-        mec_traj_eval(&b, &rb);
-        assert_memory_equal(&ra, &rb, sizeof ra);
+        assert_same_ref(&a, &b);
         assert_int_equal(mec_traj_advance(&a, 1000u), mec_traj_advance(&b, 1000u));
     }
     assert_int_equal(mec_traj_finished(&b), 1u);
     mec_traj_seek(&a, 777777u);
     mec_traj_seek(&b, 777777u);
-    {
-        mec_traj_ref_t ra;
-        mec_traj_ref_t rb;
-        memset(&ra, 0, sizeof ra);
-        memset(&rb, 0, sizeof rb);
-        mec_traj_eval(&a, &ra);
-        mec_traj_eval(&b, &rb);
-        assert_memory_equal(&ra, &rb, sizeof ra);
-    }
+    assert_same_ref(&a, &b);
     assert_int_equal(mec_traj_load_cached(&b, &start, segs, 4, NULL, &bad), MEC_ERR_NULL);
     segs[2].duration_us = 0u;
     assert_int_equal(mec_traj_load_cached(&b, &start, segs, 4, cache, &bad), MEC_ERR_TRAJ_DURATION);

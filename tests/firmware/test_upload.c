@@ -119,6 +119,13 @@ static mec_status_t send_begin(const traj_t *t, uint32_t now, mec_upload_reply_t
     return mec_upload_on_begin(&up, now, t->id, (uint16_t)(t->n_records - 1u), t->crc, r);
 }
 
+/* A new trajectory of the given segments in *t, and its BEGIN at time now, which must be taken. */
+static void begin_new_traj(traj_t *t, uint16_t id, uint32_t segments, uint32_t now, mec_upload_reply_t *r)
+{
+    make_traj(t, id, segments);
+    assert_int_equal(send_begin(t, now, r), MEC_OK);
+}
+
 static mec_status_t send_rec(const traj_t *t, uint32_t now, uint32_t seq, mec_upload_reply_t *r)
 {
     return mec_upload_on_record(&up, now, t->id, (uint16_t)seq, &t->rec[seq], r);
@@ -233,8 +240,7 @@ static void test_clean_upload_in_order(void **state)
     uint32_t i;
     uint32_t acks = 0u;
     (void)state;
-    make_traj(&ta, 7u, 100u);
-    assert_int_equal(send_begin(&ta, 10u, &r), MEC_OK);
+    begin_new_traj(&ta, 7u, 100u, 10u, &r);
     assert_int_equal(r.kind, MEC_UPLOAD_REPLY_ACK);
     assert_int_equal(r.base_seq, 0);
     assert_int_equal(r.received_mask, 0u);
@@ -263,8 +269,7 @@ static void test_loss_selective_ack(void **state)
     mec_upload_reply_t r;
     uint32_t i;
     (void)state;
-    make_traj(&ta, 9u, 60u);
-    assert_int_equal(send_begin(&ta, 0u, &r), MEC_OK);
+    begin_new_traj(&ta, 9u, 60u, 0u, &r);
     for (i = 0; i < ta.n_records; ++i) {
         if (i != 3u && i != 5u && i != 40u) {
             assert_int_equal(send_rec(&ta, 1u, i, &r), MEC_OK);
@@ -321,8 +326,7 @@ static void test_corrupted_record_never_runs(void **state)
     mec_traj_segment_t bad;
     uint32_t i;
     (void)state;
-    make_traj(&ta, 12u, 50u);
-    assert_int_equal(send_begin(&ta, 0u, &r), MEC_OK);
+    begin_new_traj(&ta, 12u, 50u, 0u, &r);
     for (i = 0; i < ta.n_records; ++i) {
         if (i == 17u) {
             bad = ta.rec[i];
@@ -426,8 +430,7 @@ static void test_timeouts(void **state)
     mec_upload_reply_t r;
     const uint32_t t0 = 0xFFFFFF00u; /* the session spans the wrap of the clock */
     (void)state;
-    make_traj(&ta, 31u, 20u);
-    assert_int_equal(send_begin(&ta, t0, &r), MEC_OK);
+    begin_new_traj(&ta, 31u, 20u, t0, &r);
     assert_int_equal(send_rec(&ta, t0 + 100u, 0u, &r), MEC_OK);
     assert_int_equal(mec_upload_poll(&up, t0 + 100u + TIMEOUT_MS - 1u, &r), MEC_OK);
     assert_int_equal(r.kind, MEC_UPLOAD_REPLY_NONE);
@@ -492,8 +495,7 @@ static void test_refusals_change_nothing(void **state)
     mec_upload_reply_t r;
     mec_upload_stats_t before;
     (void)state;
-    make_traj(&ta, 51u, 10u);
-    assert_int_equal(send_begin(&ta, 0u, &r), MEC_OK);
+    begin_new_traj(&ta, 51u, 10u, 0u, &r);
     assert_int_equal(send_rec(&ta, 0u, 0u, &r), MEC_OK);
     before = *mec_upload_stats(&up);
     assert_int_equal(mec_upload_on_begin(&up, 1u, 0u, 10u, 0u, &r), MEC_ERR_ARG);
@@ -524,8 +526,7 @@ static void test_abort(void **state)
 {
     mec_upload_reply_t r;
     (void)state;
-    make_traj(&ta, 61u, 10u);
-    assert_int_equal(send_begin(&ta, 0u, &r), MEC_OK);
+    begin_new_traj(&ta, 61u, 10u, 0u, &r);
     assert_int_equal(send_rec(&ta, 0u, 0u, &r), MEC_OK);
     assert_int_equal(mec_upload_on_abort(&up, 61u, &r), MEC_OK);
     assert_int_equal(r.kind, MEC_UPLOAD_REPLY_RESULT);
@@ -572,8 +573,7 @@ static void test_double_buffering(void **state)
     make_traj(&ta, 71u, 30u);
     upload_all(&ta, 7u);
     assert_int_equal(mec_upload_on_end(&up, 8u, 71u, &r), MEC_OK);
-    make_traj(&tb, 74u, 30u);
-    assert_int_equal(send_begin(&tb, 9u, &r), MEC_OK);
+    begin_new_traj(&tb, 74u, 30u, 9u, &r);
     assert_ready_equals(&ta);
 }
 

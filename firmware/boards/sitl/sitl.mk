@@ -61,7 +61,7 @@ SITL_TEST_SRCS := $(SITL_APP_SRCS) $(SITL_APP)/mec_app_mav.c $(SITL_APP)/mec_app
                   $(SITL_SIM_SRCS) $(TR_DIR)/mec_link.c \
                   $(TR_DIR)/mec_mavlink_status.c $(TR_DIR)/mec_f32.c $(TR_GEN)/can/mecanum_can.c $(FW_SRCS)
 define SITL_TEST_RULES
-$(SITL_OUT)/test/$(1)/%: $(ROOT)/tests/sitl/c/%.c $(SITL_TEST_SRCS) $(SITL_HDRS) $(TR_C_DEPS) $(SITL_DIR)/sitl.mk
+$(SITL_OUT)/test/$(1)/%: $(ROOT)/tests/sitl/c/%.c $(SITL_TEST_SRCS) $(SITL_HDRS) $(TR_C_DEPS) $(wildcard $(ROOT)/tests/sitl/c/*.h) $(SITL_DIR)/sitl.mk
 	@mkdir -p $$(@D)
 	$(SITL_CC_$(1)) $(FW_WARN) $(SITL_TFLAGS_$(1)) $(FW_CORE_DEFS) $(SITL_DEFS) $(SITL_INC) \
 	  $$< $(SITL_TEST_SRCS) -lcmocka -lm -o $$@

@@ -15,6 +15,7 @@
 #include "mecanum/mec_params.h"
 #include "plant.h"
 #include "plant_params.h"
+#include "test_app_support.h"
 
 enum { CAP = 64, WORDS = 2 };
 
@@ -272,25 +273,13 @@ static void test_estop_latches(void **state)
 static void upload_line(rig_t *r, uint16_t id)
 {
     mec_traj_segment_t rec[3];
-    uint8_t w[MEC_UPLOAD_RECORD_BYTES];
-    uint32_t crc = 0u;
-    mec_upload_reply_t rep;
-    uint16_t i;
     memset(rec, 0, sizeof rec);
     rec[1].duration_us = 1000000u;
     rec[1].end.x_um = 100000;
     rec[1].end.vx_um_s = 200000;
     rec[2].duration_us = 1000000u;
     rec[2].end.x_um = 200000;
-    for (i = 0u; i < 3u; ++i) {
-        mec_upload_record_to_wire(&rec[i], w);
-        crc = mec_upload_crc32(crc, w, (uint32_t)sizeof w);
-    }
-    assert_int_equal(mec_upload_on_begin(&r->upload, 0u, id, 2u, crc, &rep), MEC_OK);
-    for (i = 0u; i < 3u; ++i) {
-        (void)mec_upload_on_record(&r->upload, 0u, id, i, &rec[i], &rep);
-    }
-    assert_int_equal(mec_upload_on_end(&r->upload, 0u, id, &rep), MEC_OK);
+    upload_records(&r->upload, id, rec, 3u);
 }
 
 /* One tick, returning the largest change of a reference wheel rate since the previous tick. */

@@ -17,6 +17,7 @@
 #include "mec_protocol_hash.h"
 #include "mecanum/mec_params.h"
 #include "mecanum_can.h"
+#include "test_app_support.h"
 
 enum { CAP = 8, WORDS = 1, MAX_OUT = 8192, NODE = 5 };
 
@@ -495,15 +496,17 @@ static void test_upload_start_and_timeout_belong_to_the_bus(void **state)
     assert_int_equal(mav_count_of(MAVLINK_MSG_ID_MEC_TRAJ_RESULT), 1u);
 }
 
-/* Messages of a group at rate hz over ticks 1 .. ms: due at 0, 1/hz, 2/hz, ... */
-static uint32_t expected(uint32_t group, uint32_t ms)
-{
-    const uint32_t hz = (uint32_t)mec_app_param_table[MEC_APP_P_TLM_HB_HZ + group].default_value;
-    return hz == 0u ? 0u : ms / (1000u / hz) + 1u;
-}
-
 static void test_telemetry_alone_follows_the_rates(void **state)
 {
+    static const tlm_kind_t can_kinds[] = {
+        {MECANUM_CAN_MEC_STATUS_FRAME_ID, MEC_APP_TLM_HEARTBEAT, 1u},
+        {MECANUM_CAN_MEC_POSE_FRAME_ID, MEC_APP_TLM_POSE, 1u},
+        {MECANUM_CAN_MEC_HEADING_VEL_FRAME_ID, MEC_APP_TLM_POSE, 1u},
+        {MECANUM_CAN_MEC_WHEEL_STATE_FRAME_ID, MEC_APP_TLM_WHEELS, 4u}, /* one frame per wheel */
+        {MECANUM_CAN_MEC_WHEEL_COUNT_FRAME_ID, MEC_APP_TLM_WHEELS, 4u},
+        {MECANUM_CAN_MEC_SLIP_FRAME_ID, MEC_APP_TLM_WHEELS, 1u},
+        {MECANUM_CAN_MEC_TRAJ_PROGRESS_FRAME_ID, MEC_APP_TLM_TRAJ, 1u},
+    };
     const uint32_t counts[MEC_WHEELS] = {0u, 0u, 0u, 0u};
     uint32_t i;
     (void)state;
@@ -511,13 +514,7 @@ static void test_telemetry_alone_follows_the_rates(void **state)
         tick(counts, 1);
     }
     assert_true(expected(MEC_APP_TLM_POSE, 999u) > 0u);
-    assert_int_equal(count_of(MECANUM_CAN_MEC_STATUS_FRAME_ID), expected(MEC_APP_TLM_HEARTBEAT, 999u));
-    assert_int_equal(count_of(MECANUM_CAN_MEC_POSE_FRAME_ID), expected(MEC_APP_TLM_POSE, 999u));
-    assert_int_equal(count_of(MECANUM_CAN_MEC_HEADING_VEL_FRAME_ID), expected(MEC_APP_TLM_POSE, 999u));
-    assert_int_equal(count_of(MECANUM_CAN_MEC_WHEEL_STATE_FRAME_ID), 4u * expected(MEC_APP_TLM_WHEELS, 999u));
-    assert_int_equal(count_of(MECANUM_CAN_MEC_WHEEL_COUNT_FRAME_ID), 4u * expected(MEC_APP_TLM_WHEELS, 999u));
-    assert_int_equal(count_of(MECANUM_CAN_MEC_SLIP_FRAME_ID), expected(MEC_APP_TLM_WHEELS, 999u));
-    assert_int_equal(count_of(MECANUM_CAN_MEC_TRAJ_PROGRESS_FRAME_ID), expected(MEC_APP_TLM_TRAJ, 999u));
+    assert_sent_at_rates(can_kinds, sizeof can_kinds / sizeof can_kinds[0], count_of, 999u);
     assert_int_equal(n_mav, 0u);
     command((uint8_t)MEC_APP_CMD_ESTOP, 0u);
     tick(counts, 1);
@@ -525,6 +522,22 @@ static void test_telemetry_alone_follows_the_rates(void **state)
     assert_int_equal(last_event().flag, MEC_APP_FAULT_ESTOP);
     assert_int_equal(app.ev_count, 0u); /* consumed */
 }
+
+/*
+ * SAME_NEWEST(name, NAME, checks): the newest CAN frame mecanum_can_mec_<name> unpacked into
+ * can_msg and the newest MAVLink message mec_<name> decoded into mav_msg, then the checks, each
+ * SAME(field): the field is equal in both.
+ */
+#define SAME(field) assert_int_equal(can_msg.field, mav_msg.field)
+#define SAME_NEWEST(name, NAME, checks)                                                                    \
+    do {                                                                                                   \
+        struct mecanum_can_mec_##name##_t can_msg;                                                         \
+        mavlink_mec_##name##_t mav_msg;                                                                    \
+        const mec_can_frame_t *frame = last_of(MECANUM_CAN_MEC_##NAME##_FRAME_ID);                         \
+        assert_int_equal(mecanum_can_mec_##name##_unpack(&can_msg, frame->data, frame->len), 0);           \
+        mavlink_msg_mec_##name##_decode(mav_last_of(MAVLINK_MSG_ID_MEC_##NAME), &mav_msg);                 \
+        checks                                                                                             \
+    } while (0)
 
 /* Beside MAVLink: the same samples at the same ticks, field for field, and the same events. */
 static void test_telemetry_beside_mavlink_is_the_same(void **state)
@@ -547,59 +560,13 @@ static void test_telemetry_beside_mavlink_is_the_same(void **state)
         if (i % 97u == 0u) {
             /* compare the newest sample of every group (MAVLink decoded with memcpy: its
              * packed messages are not aligned for the getters) */
-            struct mecanum_can_mec_pose_t p;
-            struct mecanum_can_mec_heading_vel_t h;
-            struct mecanum_can_mec_wheel_state_t ws;
-            struct mecanum_can_mec_wheel_count_t wc;
-            struct mecanum_can_mec_slip_t sl;
-            struct mecanum_can_mec_status_t st;
-            struct mecanum_can_mec_tracking_error_t te;
-            mavlink_mec_pose_t mp;
-            mavlink_mec_heading_vel_t mh;
-            mavlink_mec_wheel_state_t mws;
-            mavlink_mec_wheel_count_t mwc;
-            mavlink_mec_slip_t msl;
-            mavlink_mec_status_t mst;
-            mavlink_mec_tracking_error_t mte;
-            const mec_can_frame_t *f;
-            f = last_of(MECANUM_CAN_MEC_POSE_FRAME_ID);
-            assert_int_equal(mecanum_can_mec_pose_unpack(&p, f->data, f->len), 0);
-            mavlink_msg_mec_pose_decode(mav_last_of(MAVLINK_MSG_ID_MEC_POSE), &mp);
-            assert_int_equal(p.x_mm, mp.x_mm);
-            assert_int_equal(p.y_mm, mp.y_mm);
-            f = last_of(MECANUM_CAN_MEC_HEADING_VEL_FRAME_ID);
-            assert_int_equal(mecanum_can_mec_heading_vel_unpack(&h, f->data, f->len), 0);
-            mavlink_msg_mec_heading_vel_decode(mav_last_of(MAVLINK_MSG_ID_MEC_HEADING_VEL), &mh);
-            assert_int_equal(h.psi_mrad, mh.psi_mrad);
-            assert_int_equal(h.vx_mm_s, mh.vx_mm_s);
-            assert_int_equal(h.vy_mm_s, mh.vy_mm_s);
-            assert_int_equal(h.omega_mrad_s, mh.omega_mrad_s);
-            f = last_of(MECANUM_CAN_MEC_WHEEL_STATE_FRAME_ID);
-            assert_int_equal(mecanum_can_mec_wheel_state_unpack(&ws, f->data, f->len), 0);
-            mavlink_msg_mec_wheel_state_decode(mav_last_of(MAVLINK_MSG_ID_MEC_WHEEL_STATE), &mws);
-            assert_int_equal(ws.wheel, mws.wheel);
-            assert_int_equal(ws.rate_mrad_s, mws.rate_mrad_s);
-            assert_int_equal(ws.voltage_mv, mws.voltage_mv);
-            f = last_of(MECANUM_CAN_MEC_WHEEL_COUNT_FRAME_ID);
-            assert_int_equal(mecanum_can_mec_wheel_count_unpack(&wc, f->data, f->len), 0);
-            mavlink_msg_mec_wheel_count_decode(mav_last_of(MAVLINK_MSG_ID_MEC_WHEEL_COUNT), &mwc);
-            assert_int_equal(wc.count, mwc.count);
-            f = last_of(MECANUM_CAN_MEC_SLIP_FRAME_ID);
-            assert_int_equal(mecanum_can_mec_slip_unpack(&sl, f->data, f->len), 0);
-            mavlink_msg_mec_slip_decode(mav_last_of(MAVLINK_MSG_ID_MEC_SLIP), &msl);
-            assert_int_equal(sl.residual_mrad_s, msl.residual_mrad_s);
-            f = last_of(MECANUM_CAN_MEC_STATUS_FRAME_ID);
-            assert_int_equal(mecanum_can_mec_status_unpack(&st, f->data, f->len), 0);
-            mavlink_msg_mec_status_decode(mav_last_of(MAVLINK_MSG_ID_MEC_STATUS), &mst);
-            assert_int_equal(st.mode, mst.mode);
-            assert_int_equal(st.fault_flags, mst.fault_flags);
-            assert_int_equal(st.active_traj_id, mst.active_traj_id);
-            f = last_of(MECANUM_CAN_MEC_TRACKING_ERROR_FRAME_ID);
-            assert_int_equal(mecanum_can_mec_tracking_error_unpack(&te, f->data, f->len), 0);
-            mavlink_msg_mec_tracking_error_decode(mav_last_of(MAVLINK_MSG_ID_MEC_TRACKING_ERROR), &mte);
-            assert_int_equal(te.ex_mm, mte.ex_mm);
-            assert_int_equal(te.ey_mm, mte.ey_mm);
-            assert_int_equal(te.epsi_mrad, mte.epsi_mrad);
+            SAME_NEWEST(pose, POSE, SAME(x_mm); SAME(y_mm););
+            SAME_NEWEST(heading_vel, HEADING_VEL, SAME(psi_mrad); SAME(vx_mm_s); SAME(vy_mm_s); SAME(omega_mrad_s););
+            SAME_NEWEST(wheel_state, WHEEL_STATE, SAME(wheel); SAME(rate_mrad_s); SAME(voltage_mv););
+            SAME_NEWEST(wheel_count, WHEEL_COUNT, SAME(count););
+            SAME_NEWEST(slip, SLIP, SAME(residual_mrad_s););
+            SAME_NEWEST(status, STATUS, SAME(mode); SAME(fault_flags); SAME(active_traj_id););
+            SAME_NEWEST(tracking_error, TRACKING_ERROR, SAME(ex_mm); SAME(ey_mm); SAME(epsi_mrad););
         }
     }
     assert_true(app.ctl.odom.pose.x_q32_m != 0 || app.ctl.odom.pose.y_q32_m != 0);

@@ -14,6 +14,7 @@
 #include "mec_app_mav.h"
 #include "mec_f32.h"
 #include "mecanum/mec_params.h"
+#include "test_app_support.h"
 
 enum { CAP = 8, WORDS = 1, MAX_OUT = 4096 };
 
@@ -79,6 +80,18 @@ static void command(uint8_t sys, uint8_t cmd)
     mavlink_message_t in;
     (void)mavlink_msg_mec_command_pack_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, sys, 1u, cmd, 0u);
     mec_app_mav_receive(&mav, &in);
+}
+
+/* A PARAM_SET to robot 1 of the parameter name (at most 16 characters) with the INT32 value
+ * whose bits are value_bits. */
+static void param_set_int32(mavlink_param_set_t *ps, const char *name, uint32_t value_bits)
+{
+    memset(ps, 0, sizeof *ps);
+    ps->target_system = 1u;
+    ps->target_component = 1u;
+    memcpy(ps->param_id, name, strlen(name));
+    memcpy(&ps->param_value, &value_bits, sizeof value_bits);
+    ps->param_type = (uint8_t)MAV_PARAM_TYPE_INT32;
 }
 
 static void test_init_refuses_null(void **state)
@@ -148,12 +161,7 @@ static void test_application_parameters_by_name(void **state)
     uint32_t bits_300 = mec_f32_from_i32(300);
     int32_t got = 0;
     (void)state;
-    memset(&ps, 0, sizeof ps);
-    ps.target_system = 1u;
-    ps.target_component = 1u;
-    memcpy(ps.param_id, "WDG_TIMEOUT_MS", 14u);
-    memcpy(&ps.param_value, &bits_300, sizeof bits_300);
-    ps.param_type = (uint8_t)MAV_PARAM_TYPE_INT32;
+    param_set_int32(&ps, "WDG_TIMEOUT_MS", bits_300);
     (void)mavlink_msg_param_set_encode_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &in, &ps);
     mec_app_mav_receive(&mav, &in);
     assert_int_equal(mec_app_param_get(&app, MEC_APP_P_WDG_TIMEOUT_MS, &got), MEC_OK);
@@ -274,10 +282,6 @@ static void test_parameter_list_is_both_tables(void **state)
 static void upload_from(uint16_t id, int32_t x_um, int32_t y_um, int32_t psi_urad)
 {
     mec_traj_segment_t rec[2];
-    uint8_t w[MEC_UPLOAD_RECORD_BYTES];
-    uint32_t crc = 0u;
-    mec_upload_reply_t rep;
-    uint16_t i;
     memset(rec, 0, sizeof rec);
     rec[0].end.x_um = x_um;
     rec[0].end.y_um = y_um;
@@ -285,15 +289,7 @@ static void upload_from(uint16_t id, int32_t x_um, int32_t y_um, int32_t psi_ura
     rec[1] = rec[0];
     rec[1].duration_us = 1000000u;
     rec[1].end.x_um = x_um + 100000;
-    for (i = 0u; i < 2u; ++i) {
-        mec_upload_record_to_wire(&rec[i], w);
-        crc = mec_upload_crc32(crc, w, (uint32_t)sizeof w);
-    }
-    assert_int_equal(mec_upload_on_begin(&upload, 0u, id, 1u, crc, &rep), MEC_OK);
-    for (i = 0u; i < 2u; ++i) {
-        (void)mec_upload_on_record(&upload, 0u, id, i, &rec[i], &rep);
-    }
-    assert_int_equal(mec_upload_on_end(&upload, 0u, id, &rep), MEC_OK);
+    upload_records(&upload, id, rec, 2u);
 }
 
 static uint16_t start_error(uint16_t id)
@@ -346,15 +342,18 @@ static void test_start_tolerance_is_a_parameter(void **state)
     assert_int_equal(app.mode, MEC_APP_RUNNING);
 }
 
-/* Messages of a group at rate hz over ticks 1 .. ms: due at 0, 1/hz, 2/hz, ... */
-static uint32_t expected(uint32_t group, uint32_t ms)
-{
-    const uint32_t hz = (uint32_t)mec_app_param_table[MEC_APP_P_TLM_HB_HZ + group].default_value;
-    return hz == 0u ? 0u : ms / (1000u / hz) + 1u;
-}
-
 static void test_telemetry_rates_on_the_link(void **state)
 {
+    static const tlm_kind_t mav_kinds[] = {
+        {MAVLINK_MSG_ID_HEARTBEAT, MEC_APP_TLM_HEARTBEAT, 1u},
+        {MAVLINK_MSG_ID_MEC_STATUS, MEC_APP_TLM_HEARTBEAT, 1u},
+        {MAVLINK_MSG_ID_MEC_POSE, MEC_APP_TLM_POSE, 1u},
+        {MAVLINK_MSG_ID_MEC_HEADING_VEL, MEC_APP_TLM_POSE, 1u},
+        {MAVLINK_MSG_ID_MEC_WHEEL_STATE, MEC_APP_TLM_WHEELS, 4u}, /* one message per wheel */
+        {MAVLINK_MSG_ID_MEC_WHEEL_COUNT, MEC_APP_TLM_WHEELS, 4u},
+        {MAVLINK_MSG_ID_MEC_SLIP, MEC_APP_TLM_WHEELS, 1u},
+        {MAVLINK_MSG_ID_MEC_TRAJ_PROGRESS, MEC_APP_TLM_TRAJ, 1u},
+    };
     const uint32_t counts[MEC_WHEELS] = {0u, 0u, 0u, 0u};
     mec_ctl_output_t out;
     uint32_t i;
@@ -365,14 +364,7 @@ static void test_telemetry_rates_on_the_link(void **state)
         mec_app_mav_after_tick(&mav);
     }
     assert_true(expected(MEC_APP_TLM_HEARTBEAT, 999u) > 0u);
-    assert_int_equal(count_of(MAVLINK_MSG_ID_HEARTBEAT), expected(MEC_APP_TLM_HEARTBEAT, 999u));
-    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_STATUS), expected(MEC_APP_TLM_HEARTBEAT, 999u));
-    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_POSE), expected(MEC_APP_TLM_POSE, 999u));
-    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_HEADING_VEL), expected(MEC_APP_TLM_POSE, 999u));
-    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_WHEEL_STATE), 4u * expected(MEC_APP_TLM_WHEELS, 999u));
-    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_WHEEL_COUNT), 4u * expected(MEC_APP_TLM_WHEELS, 999u));
-    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_SLIP), expected(MEC_APP_TLM_WHEELS, 999u));
-    assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_TRAJ_PROGRESS), expected(MEC_APP_TLM_TRAJ, 999u));
+    assert_sent_at_rates(mav_kinds, sizeof mav_kinds / sizeof mav_kinds[0], count_of, 999u);
     assert_int_equal(mavlink_msg_heartbeat_get_custom_mode(last_of(MAVLINK_MSG_ID_HEARTBEAT)), MEC_MODE_DISARMED);
     command(1u, (uint8_t)MEC_CMD_ESTOP);
     (void)mec_app_tick(&app, counts, &out);
@@ -485,6 +477,27 @@ static void assert_refused(uint32_t msgid, uint16_t error)
     assert_int_equal(ev.value, (int32_t)msgid);
 }
 
+/* An ARM signed as the host now signs (or unsigned) is refused for its signature: still disarmed. */
+static void assert_arm_refused_for_signature(void)
+{
+    mavlink_message_t msg;
+    pack_command((uint8_t)MEC_CMD_ARM, &msg);
+    assert_int_equal(feed(&msg), 0);
+    assert_refused(MAVLINK_MSG_ID_MEC_COMMAND, MEC_ERROR_PROTO_SIGNATURE);
+    assert_int_equal(app.mode, MEC_APP_DISARMED);
+}
+
+/* The host signs with key from now on; an ARM so signed is taken and acknowledged under key. */
+static void assert_arm_taken_signed_with(const uint8_t *key)
+{
+    mavlink_message_t msg;
+    host_key(key);
+    pack_command((uint8_t)MEC_CMD_ARM, &msg);
+    assert_int_equal(feed(&msg), 1);
+    assert_int_equal(app.mode, MEC_APP_IDLE);
+    assert_true(robot_signed_with(last_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), key));
+}
+
 static int setup_keyed(void **state)
 {
     (void)setup(state);
@@ -537,10 +550,7 @@ static void test_keyed_refuses_unsigned_and_wrong_key(void **state)
     assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), 0u);
     assert_int_equal(app.mode, MEC_APP_DISARMED);
     host_key(key_b);
-    pack_command((uint8_t)MEC_CMD_ARM, &msg);
-    assert_int_equal(feed(&msg), 0);
-    assert_refused(MAVLINK_MSG_ID_MEC_COMMAND, MEC_ERROR_PROTO_SIGNATURE);
-    assert_int_equal(app.mode, MEC_APP_DISARMED);
+    assert_arm_refused_for_signature();
     /* the refusal itself is signed with the robot's key */
     assert_true(robot_signed_with(&sent[n_sent - 1u], key_a));
     assert_false(robot_signed_with(&sent[n_sent - 1u], key_b));
@@ -550,12 +560,7 @@ static void test_keyed_refuses_unsigned_and_wrong_key(void **state)
         const int32_t rate = app.param[MEC_APP_P_TLM_HB_HZ];
         uint32_t v = mec_f32_from_i32(rate + 1);
         host_key(NULL);
-        memset(&p, 0, sizeof p);
-        p.target_system = 1u;
-        p.target_component = 1u;
-        memcpy(p.param_id, "TLM_HB_HZ", 9u);
-        memcpy(&p.param_value, &v, sizeof v);
-        p.param_type = (uint8_t)MAV_PARAM_TYPE_INT32;
+        param_set_int32(&p, "TLM_HB_HZ", v);
         (void)mavlink_msg_param_set_encode_chan(255u, 190u, (uint8_t)MAVLINK_COMM_2, &msg, &p);
         assert_int_equal(feed(&msg), 0);
         assert_refused(MAVLINK_MSG_ID_PARAM_SET, MEC_ERROR_PROTO_SIGNATURE);
@@ -650,15 +655,8 @@ static void test_setup_signing_when_unkeyed(void **state)
     assert_memory_equal(mav.sign.secret_key, key_a, 32u);
     assert_true(mav.sign.timestamp >= (uint64_t)ROBOT_T0);
     assert_int_equal(count_of(MAVLINK_MSG_ID_MEC_EVENT), 0u);
-    pack_command((uint8_t)MEC_CMD_ARM, &msg);
-    assert_int_equal(feed(&msg), 0);
-    assert_refused(MAVLINK_MSG_ID_MEC_COMMAND, MEC_ERROR_PROTO_SIGNATURE);
-    assert_int_equal(app.mode, MEC_APP_DISARMED);
-    host_key(key_a);
-    pack_command((uint8_t)MEC_CMD_ARM, &msg);
-    assert_int_equal(feed(&msg), 1);
-    assert_int_equal(app.mode, MEC_APP_IDLE);
-    assert_true(robot_signed_with(last_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), key_a));
+    assert_arm_refused_for_signature();
+    assert_arm_taken_signed_with(key_a);
 }
 
 static void test_setup_signing_when_keyed(void **state)
@@ -686,15 +684,8 @@ static void test_setup_signing_when_keyed(void **state)
     pack_setup_signing(1u, key_b, 0u, &msg);
     assert_int_equal(feed(&msg), 1);
     assert_memory_equal(mav.sign.secret_key, key_b, 32u);
-    pack_command((uint8_t)MEC_CMD_ARM, &msg);
-    assert_int_equal(feed(&msg), 0);
-    assert_refused(MAVLINK_MSG_ID_MEC_COMMAND, MEC_ERROR_PROTO_SIGNATURE);
-    assert_int_equal(app.mode, MEC_APP_DISARMED);
-    host_key(key_b);
-    pack_command((uint8_t)MEC_CMD_ARM, &msg);
-    assert_int_equal(feed(&msg), 1);
-    assert_int_equal(app.mode, MEC_APP_IDLE);
-    assert_true(robot_signed_with(last_of(MAVLINK_MSG_ID_MEC_COMMAND_ACK), key_b));
+    assert_arm_refused_for_signature();
+    assert_arm_taken_signed_with(key_b);
     /* a clear signed with the current key: back to no key, nothing signed */
     pack_setup_signing(1u, key_zero, 0u, &msg);
     assert_int_equal(feed(&msg), 1);
