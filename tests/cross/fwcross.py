@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
+from hypothesis import assume
 from hypothesis import strategies as st
 
 from mecanum.fw import core as fwcore
@@ -59,29 +61,59 @@ def profile_params(name: str, **overrides) -> dict:
 
 # ---- random geometries -------------------------------------------------------------------
 
-@st.composite
-def random_params(draw) -> dict:
-    """Parameters of a plausible robot with a general geometry.
+def general_geometry(integer: Callable[[int, int], int], coin: Callable[[], bool]) -> dict:
+    """Wheel positions and roller angles of a plausible robot with a general geometry.
 
     Wheels near the corners of a rectangle (each moved independently), the centre of mass
-    anywhere inside, roller angles near the X pattern or anywhere the core allows, masses
-    and a motor in the range of small and medium robots.
+    anywhere inside; roller angles near the X pattern (when ``coin()``) or anywhere the core
+    allows. ``integer(lo, hi)`` draws an int in [lo, hi] (a hypothesis draw or a numpy
+    Generator), so the hypothesis strategy and the seeded robots of other tests share the
+    ranges.
     """
-    half_l = draw(st.integers(60_000, 400_000))
-    half_d = draw(st.integers(60_000, 400_000))
-    jitter = st.integers(-30_000, 30_000)
-    gx, gy = draw(st.integers(-half_l // 2, half_l // 2)), draw(st.integers(-half_d // 2, half_d // 2))
-    xs = [half_l + draw(jitter) - gx, half_l + draw(jitter) - gx,
-          -half_l + draw(jitter) - gx, -half_l + draw(jitter) - gx]
-    ys = [half_d + draw(jitter) - gy, -half_d + draw(jitter) - gy,
-          half_d + draw(jitter) - gy, -half_d + draw(jitter) - gy]
-    if draw(st.booleans()):
-        base = draw(st.integers(20_000, 70_000))
-        dev = st.integers(-10_000, 10_000)
-        deltas = [base + draw(dev), -base + draw(dev), -base + draw(dev), base + draw(dev)]
+    half_l = integer(60_000, 400_000)
+    half_d = integer(60_000, 400_000)
+    gx, gy = integer(-half_l // 2, half_l // 2), integer(-half_d // 2, half_d // 2)
+
+    def jitter() -> int:
+        return integer(-30_000, 30_000)
+
+    xs = [half_l + jitter() - gx, half_l + jitter() - gx, -half_l + jitter() - gx, -half_l + jitter() - gx]
+    ys = [half_d + jitter() - gy, -half_d + jitter() - gy, half_d + jitter() - gy, -half_d + jitter() - gy]
+    if coin():
+        base = integer(20_000, 70_000)
+
+        def dev() -> int:
+            return integer(-10_000, 10_000)
+
+        deltas = [base + dev(), -base + dev(), -base + dev(), base + dev()]
     else:
-        one = st.one_of(st.integers(-175_000, -5_000), st.integers(5_000, 175_000))
-        deltas = [draw(one) for _ in range(4)]
+        # |delta| in [5, 175] degrees, either sign
+        deltas = [d + 5_000 if d >= 0 else d - 5_000 for d in (integer(-170_000, 170_000) for _ in range(4))]
+    return {"wheel_x_um": xs, "wheel_y_um": ys, "roller_angle_mdeg": deltas}
+
+
+def body_and_wheels(integer: Callable[[int, int], int]) -> dict:
+    """Wheel radius, masses and inertias of a small or medium robot; ``integer`` as in
+    general_geometry."""
+    return {
+        "wheel_radius_um": integer(20_000, 150_000),
+        "mass_body_mg": integer(500_000, 60_000_000),
+        "mass_wheel_mg": integer(0, 2_000_000),
+        "inertia_body_gcm2": integer(1_000, 50_000_000),
+        "inertia_wheel_z_gmm2": integer(0, 5_000_000),
+        "inertia_wheel_spin_gmm2": integer(0, 10_000_000),
+    }
+
+
+@st.composite
+def random_params(draw) -> dict:
+    """Parameters of a plausible robot with a general geometry (general_geometry,
+    body_and_wheels) and a motor in the range of small and medium robots."""
+
+    def integer(lo: int, hi: int) -> int:
+        return draw(st.integers(lo, hi))
+
+    geometry = general_geometry(integer, lambda: draw(st.booleans()))
     # The motor is drawn through C_u = N M_stall / U_n at the wheel, from 0.0015 N m/V (about
     # the thesis's direct drive) up: U = M / C_u amplifies the torque's rounding by 1 / C_u.
     u_n = draw(st.integers(3_000, 48_000))
@@ -89,13 +121,7 @@ def random_params(draw) -> dict:
     cu = draw(st.floats(0.0015, 1.0))
     stall = max(2, min(2_000_000_000, round(cu * (u_n / 1000) / (gear / 1000) * 1e6)))
     return {
-        "wheel_x_um": xs, "wheel_y_um": ys, "roller_angle_mdeg": deltas,
-        "wheel_radius_um": draw(st.integers(20_000, 150_000)),
-        "mass_body_mg": draw(st.integers(500_000, 60_000_000)),
-        "mass_wheel_mg": draw(st.integers(0, 2_000_000)),
-        "inertia_body_gcm2": draw(st.integers(1_000, 50_000_000)),
-        "inertia_wheel_z_gmm2": draw(st.integers(0, 5_000_000)),
-        "inertia_wheel_spin_gmm2": draw(st.integers(0, 10_000_000)),
+        **geometry, **body_and_wheels(integer),
         "motor_voltage_nom_mv": u_n,
         "motor_torque_stall_unm": stall,
         "motor_torque_nom_unm": draw(st.integers(1, stall - 1)),
@@ -143,6 +169,19 @@ def refusal_is_justified(code: int, params: dict) -> bool:
                   np.abs(ff_cen).max() / 1]
         return max(ratios) > 0.5
     return False
+
+
+def accepted_fixture(name: str, params: dict) -> Fixture:
+    """The fixture of ``params`` inside a hypothesis test, when mec_geom_compute accepts them.
+
+    A refusal must be one the header allows (refusal_is_justified; AssertionError naming the
+    code otherwise); the example is then discarded (hypothesis.assume), not passed.
+    """
+    code = LIB.mec_geom_compute(fwp.params_struct(CORE, params), FFI.new("mec_geom_t *"))
+    if code != LIB.MEC_OK:
+        assert refusal_is_justified(code, params), fwp.error_name(CORE, code)
+        assume(False)
+    return fixture_from_params(name, params)
 
 
 def encode_vel(nu) -> object:

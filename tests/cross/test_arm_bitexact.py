@@ -22,6 +22,7 @@ from typing import Any, Callable
 import numpy as np
 import pytest
 
+from fwcross import body_and_wheels, general_geometry
 from mecanum.bench import inputs as bench_inputs
 from mecanum.bench.arm import ArmRunner
 from mecanum.bench.layout import ArmLayout, host_value
@@ -121,40 +122,31 @@ def params_of(name: str, **overrides: int) -> dict:
 
 
 def random_params(rng: np.random.Generator) -> dict:
-    half_l, half_d = (int(v) for v in rng.integers(60_000, 400_000, 2))
-    gx, gy = int(rng.integers(-half_l // 2, half_l // 2)), int(rng.integers(-half_d // 2, half_d // 2))
-    jit = lambda: int(rng.integers(-30_000, 30_000))  # noqa: E731
-    xs = [half_l + jit() - gx, half_l + jit() - gx, -half_l + jit() - gx, -half_l + jit() - gx]
-    ys = [half_d + jit() - gy, -half_d + jit() - gy, half_d + jit() - gy, -half_d + jit() - gy]
-    if rng.random() < 0.6:
-        base = int(rng.integers(20_000, 70_000))
-        dev = lambda: int(rng.integers(-10_000, 10_000))  # noqa: E731
-        deltas = [base + dev(), -base + dev(), -base + dev(), base + dev()]
-    else:
-        deltas = [int(rng.choice([-1, 1]) * rng.integers(5_000, 175_000)) for _ in range(4)]
-    stall = int(rng.integers(5_000, 500_000))
+    """A random robot: the geometry and masses of the firmware-against-model tests
+    (fwcross.general_geometry, body_and_wheels), and every other parameter drawn over its
+    whole range, so that every path of the core is compared."""
+
+    def integer(lo: int, hi: int) -> int:
+        return int(rng.integers(lo, hi, endpoint=True))
+
+    stall = integer(5_000, 500_000)
     p = params_of("kit-100mm")
+    p.update(general_geometry(integer, lambda: rng.random() < 0.6))
+    p.update(body_and_wheels(integer))
     p.update({
-        "wheel_x_um": xs, "wheel_y_um": ys, "roller_angle_mdeg": deltas,
-        "wheel_radius_um": int(rng.integers(20_000, 150_000)),
-        "mass_body_mg": int(rng.integers(500_000, 60_000_000)),
-        "mass_wheel_mg": int(rng.integers(0, 2_000_000)),
-        "inertia_body_gcm2": int(rng.integers(0, 20_000_000)),
-        "inertia_wheel_z_gmm2": int(rng.integers(0, 5_000_000)),
-        "inertia_wheel_spin_gmm2": int(rng.integers(0, 5_000_000)),
-        "motor_voltage_nom_mv": int(rng.integers(3_000, 48_000)),
+        "motor_voltage_nom_mv": integer(3_000, 48_000),
         "motor_torque_stall_unm": stall,
-        "motor_torque_nom_unm": int(rng.integers(0, stall)),
-        "motor_speed_nom_mrad_s": int(rng.integers(100_000, 2_000_000)),
-        "gear_ratio_milli": int(rng.integers(1_000, 100_000)),
-        "supply_limit_mv": int(rng.integers(3_000, 48_000)),
-        "encoder_cpr": int(rng.integers(64, 200_000)),
+        "motor_torque_nom_unm": integer(0, stall - 1),
+        "motor_speed_nom_mrad_s": integer(100_000, 2_000_000),
+        "gear_ratio_milli": integer(1_000, 100_000),
+        "supply_limit_mv": integer(3_000, 48_000),
+        "encoder_cpr": integer(64, 200_000),
         "encoder_bits": int(rng.choice([16, 32])),
-        "odom_integration": int(rng.integers(0, 2)),
+        "odom_integration": integer(0, 1),
         "control_period_us": int(rng.choice([500, 1000, 2000, 5000])),
-        "rate_kp_uv_per_rad_s": int(rng.integers(0, 200_000)),
-        "rate_ki_uv_per_rad": int(rng.integers(0, 2_000_000)),
-        "slip_threshold_mrad_s": int(rng.integers(0, 3_000)),
+        "rate_kp_uv_per_rad_s": integer(0, 200_000),
+        "rate_ki_uv_per_rad": integer(0, 2_000_000),
+        "slip_threshold_mrad_s": integer(0, 3_000),
     })
     return p
 

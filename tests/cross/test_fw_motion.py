@@ -17,9 +17,9 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from fwcross import (CORE, FFI, LIB, PROFILES, ROBOTS, TOL_RATE_RAD_S, TOL_VOLT_V, body_states,
-                     decode_vel, encode_acc, encode_vel, fixture_from_params, profile_params,
-                     random_params, refusal_is_justified)
+from fwcross import (CORE, FFI, LIB, PROFILES, ROBOTS, TOL_RATE_RAD_S, TOL_VOLT_V, accepted_fixture,
+                     body_states, decode_acc, decode_vel, encode_acc, encode_vel, fixture_from_params,
+                     profile_params, random_params)
 from mecanum.fw import params as fwp
 from mecanum.fw.oracle import minmax_null_step, saturate
 from mecanum.model import allocation, dynamics, kinematics
@@ -75,8 +75,7 @@ def core_voltages(fx, nu, acc):
     LIB.mec_kin_inverse(fx.geom, qv, rate)
     LIB.mec_alloc_torques(fx.geom, qv, qa, torque)
     LIB.mec_alloc_voltages(fx.geom, torque, rate, volt)
-    dec_acc = np.array([qa.ax_q20_m_s2, qa.ay_q20_m_s2, qa.alpha_q20_rad_s2], float) / 2**20
-    return (decode_vel(qv), dec_acc, np.array(list(torque), float) / 2**LIB.MEC_FRAC_TORQUE_FF,
+    return (decode_vel(qv), decode_acc(qa), np.array(list(torque), float) / 2**LIB.MEC_FRAC_TORQUE_FF,
             np.array(list(rate), float) / 2**16, np.array(list(volt), float) / 2**16)
 
 
@@ -89,6 +88,38 @@ def model_feedforward(robot, nu, acc):
     nu_dot = np.stack([acc[..., 0] + w * nu[..., 1], acc[..., 1] - w * nu[..., 0], acc[..., 2]], -1)
     F = dynamics.generalized_force_body(robot, nu, nu_dot)
     return allocation.min_energy_torques(robot, F), allocation.min_energy_voltages(robot, nu, F)
+
+
+def unsaturated_feedforward(fx, nus, accs):
+    """For each state whose model voltages are all within the supply: (nu, acc, core torques,
+    core rates, core voltages, model torques, model voltages), the core's outputs decoded and
+    the model evaluated on the decoded inputs."""
+    for nu, acc in zip(nus, accs):
+        dnu, dacc, torque, rate, volt = core_voltages(fx, nu, acc)
+        m_t, m_u = model_feedforward(fx.robot, dnu, dacc)
+        if np.max(np.abs(m_u)) > fx.robot.supply_voltage_limit_v:
+            continue
+        yield nu, acc, torque, rate, volt, m_t, m_u
+
+
+def unsaturated_feedforward_errors(fx, nus, accs) -> tuple[int, float, float]:
+    """Over the unsaturated states (unsaturated_feedforward): (how many, worst
+    |U_core - U_model| in V, worst |M_core - M_model| in N m) of the core's feedforward."""
+    n_checked = 0
+    worst_v = worst_t = 0.0
+    for _nu, _acc, torque, _rate, volt, m_t, m_u in unsaturated_feedforward(fx, nus, accs):
+        n_checked += 1
+        worst_v = max(worst_v, np.max(np.abs(volt - m_u)))
+        worst_t = max(worst_t, np.max(np.abs(torque - m_t)))
+    return n_checked, worst_v, worst_t
+
+
+def seeded_states(seed: int, n: int = N_STATES):
+    """(a Generator seeded with ``seed``, n body velocities, n body accelerations drawn from it
+    by body_states); the test may draw on from the Generator."""
+    rng = np.random.default_rng(seed)
+    nus, accs = body_states(rng, n)
+    return rng, nus, accs
 
 
 # ---- the two profiles over the whole envelope -----------------------------------------------
@@ -111,8 +142,7 @@ def test_profile_geometry_is_accepted_or_refused_as_documented(name):
 @pytest.mark.parametrize("name", ROBOTS)
 def test_inverse_kinematics_within_1e_4_rad_s(name):
     fx = profile_fixture(name)
-    rng = np.random.default_rng(11)
-    nus, _ = body_states(rng, N_STATES)
+    _, nus, _ = seeded_states(11)
     dec, rates = core_rates(fx, nus)
     ref = kinematics.inverse_kinematics_body(fx.robot, dec)
     err = np.max(np.abs(rates - ref))
@@ -123,8 +153,7 @@ def test_inverse_kinematics_within_1e_4_rad_s(name):
 @pytest.mark.parametrize("name", ROBOTS)
 def test_forward_kinematics_and_residual_match_the_model(name):
     fx = profile_fixture(name)
-    rng = np.random.default_rng(12)
-    nus, _ = body_states(rng, N_STATES)
+    rng, nus, _ = seeded_states(12)
     rigid = kinematics.inverse_kinematics_body(fx.robot, nus)
     # Measured rates: a rigid motion plus slip on the wheels.
     rates = rigid + rng.normal(0, 0.5, rigid.shape)
@@ -149,24 +178,12 @@ def test_forward_kinematics_and_residual_match_the_model(name):
 @pytest.mark.parametrize("name", ROBOTS)
 def test_feedforward_voltages_within_1_mv(name):
     fx = profile_fixture(name)
-    rng = np.random.default_rng(13)
-    nus, accs = body_states(rng, N_STATES)
+    _, nus, accs = seeded_states(13)
     # A third of the states slow and gentle, so the thesis robot (whose direct-drive motors
     # need about 7 V per m/s^2) has unsaturated cases too.
     nus[: N_STATES // 3] *= 0.2
     accs[: N_STATES // 3] *= 1e-2
-    limit = fx.robot.supply_voltage_limit_v
-    n_checked = 0
-    worst = 0.0
-    worst_t = 0.0
-    for nu, acc in zip(nus, accs):
-        dnu, dacc, torque, _rate, volt = core_voltages(fx, nu, acc)
-        m_t, m_u = model_feedforward(fx.robot, dnu, dacc)
-        if np.max(np.abs(m_u)) > limit:
-            continue
-        n_checked += 1
-        worst = max(worst, np.max(np.abs(volt - m_u)))
-        worst_t = max(worst_t, np.max(np.abs(torque - m_t)))
+    n_checked, worst, worst_t = unsaturated_feedforward_errors(fx, nus, accs)
     print(f"\n{name}: {n_checked} unsaturated states, worst |U error| {worst * 1e3:.3g} mV, "
           f"worst |M error| {worst_t:.3g} N m")
     assert n_checked >= N_STATES // 20
@@ -178,14 +195,8 @@ def test_feedforward_voltages_within_1_mv(name):
 @PROPS
 @given(random_params(), st.integers(0, 2**32 - 1))
 def test_random_geometry_kinematics(params, seed):
-    geom = FFI.new("mec_geom_t *")
-    code = LIB.mec_geom_compute(fwp.params_struct(CORE, params), geom)
-    if code != LIB.MEC_OK:
-        assert refusal_is_justified(code, params), fwp.error_name(CORE, code)
-        assume(False)
-    fx = fixture_from_params("random", params)
-    rng = np.random.default_rng(seed)
-    nus, _ = body_states(rng, 50)
+    fx = accepted_fixture("random", params)
+    _, nus, _ = seeded_states(seed, 50)
     dec, rates = core_rates(fx, nus)
     ref = kinematics.inverse_kinematics_body(fx.robot, dec)
     assert np.max(np.abs(rates - ref)) <= TOL_RATE_RAD_S
@@ -204,14 +215,8 @@ def test_random_geometry_kinematics(params, seed):
 @PROPS
 @given(random_params(), st.integers(0, 2**32 - 1))
 def test_random_geometry_feedforward_is_the_model_optimum(params, seed):
-    geom = FFI.new("mec_geom_t *")
-    code = LIB.mec_geom_compute(fwp.params_struct(CORE, params), geom)
-    if code != LIB.MEC_OK:
-        assert refusal_is_justified(code, params), fwp.error_name(CORE, code)
-        assume(False)
-    fx = fixture_from_params("random", params)
-    rng = np.random.default_rng(seed)
-    nus, accs = body_states(rng, 30)
+    fx = accepted_fixture("random", params)
+    _, nus, accs = seeded_states(seed, 30)
     # Half of them slow and gentle, so every drive (some need volts per mm/s) has unsaturated
     # states to compare.
     nus[:10] *= 0.05
@@ -225,11 +230,7 @@ def test_random_geometry_feedforward_is_the_model_optimum(params, seed):
     two_stage_tol_v = TOL_VOLT_V + 0.5 * 2.0**-LIB.MEC_FRAC_TORQUE_FF / fx.robot.cu_n_m_per_v
     fused = fx.geom.ffv_fused != 0
     checked = 0
-    for nu, acc in zip(nus, accs):
-        dnu, dacc, torque, rate, volt = core_voltages(fx, nu, acc)
-        m_t, m_u = model_feedforward(fx.robot, dnu, dacc)
-        if np.max(np.abs(m_u)) > fx.robot.supply_voltage_limit_v:
-            continue
+    for nu, acc, torque, rate, volt, _m_t, m_u in unsaturated_feedforward(fx, nus, accs):
         checked += 1
         assert np.max(np.abs(volt - m_u)) <= two_stage_tol_v
         if fused:
@@ -255,9 +256,7 @@ volts = st.lists(st.integers(-40 * 2**16, 40 * 2**16), min_size=4, max_size=4)
        random_params())
 def test_saturation_invariants(which, u_q16, limit_q16, rparams):
     if which == "random":
-        geom = FFI.new("mec_geom_t *")
-        assume(LIB.mec_geom_compute(fwp.params_struct(CORE, rparams), geom) == LIB.MEC_OK)
-        fx = fixture_from_params("random", rparams)
+        fx = accepted_fixture("random", rparams)
     else:
         fx = profile_fixture(which)
     u = FFI.new("int32_t[4]", u_q16)
@@ -298,8 +297,7 @@ def test_saturation_invariants(which, u_q16, limit_q16, rparams):
 def test_saturated_feedforward_keeps_the_motion(name):
     """Feedforward beyond the supply: after saturation the body force direction is kept."""
     fx = profile_fixture(name)
-    rng = np.random.default_rng(14)
-    nus, accs = body_states(rng, 500)
+    _, nus, accs = seeded_states(14, 500)
     limit_q16 = fx.geom.supply_q16
     n = core_null(fx)
     hit = 0
@@ -341,17 +339,8 @@ def test_weak_motor_voltage_error():
     """
     params = profile_params("kit-100mm", gear_ratio_milli=1000)
     fx = fixture_from_params("kit-direct-drive", params)
-    rng = np.random.default_rng(15)
-    nus, accs = body_states(rng, 400)
-    worst = 0.0
-    checked = 0
-    for nu, acc in zip(nus * 0.2, accs * 0.05):
-        dnu, dacc, _t, _r, volt = core_voltages(fx, nu, acc)
-        _m_t, m_u = model_feedforward(fx.robot, dnu, dacc)
-        if np.max(np.abs(m_u)) > fx.robot.supply_voltage_limit_v:
-            continue
-        checked += 1
-        worst = max(worst, np.max(np.abs(volt - m_u)))
+    _, nus, accs = seeded_states(15, 400)
+    checked, worst, _ = unsaturated_feedforward_errors(fx, nus * 0.2, accs * 0.05)
     print(f"\nkit geometry, direct drive: {checked} states, worst |U error| {worst * 1e3:.3g} mV")
     assert checked > 100
     assert worst <= TOL_VOLT_V

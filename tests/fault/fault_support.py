@@ -4,15 +4,10 @@ from __future__ import annotations
 
 import time
 
-from mecanum.link.mavlink import dialect
+from mecanum.hil.scenario import enum
 from mecanum.model.reference import line
 from mecanum.sitl import MavClient, trajectory_records
-
-
-def enum(name: str) -> dict[str, int]:
-    mod = dialect()
-    return {k: v for k, v in vars(mod).items() if k.startswith(name + "_") and isinstance(v, int)}
-
+from mecanum.sitl.client import recv_matching
 
 MODE = enum("MEC_MODE")
 CMD = enum("MEC_CMD")
@@ -37,12 +32,9 @@ def status(c: MavClient, timeout_s: float = 2.0) -> dict:
 
 
 def wait_mode(c: MavClient, mode: int, timeout_s: float) -> dict | None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        r = c.recv("MEC_STATUS", deadline - time.monotonic())
-        if r is not None and r[1]["mode"] == mode:
-            return r[1]
-    return None
+    """The first MEC_STATUS reporting ``mode`` within timeout_s seconds, or None."""
+    r = recv_matching(c, "MEC_STATUS", lambda f: f["mode"] == mode, timeout_s)
+    return None if r is None else r[1]
 
 
 def collect(c: MavClient, types: list[str], seconds: float, until=None) -> list[tuple[str, dict]]:

@@ -12,6 +12,7 @@ import pytest
 
 from mecanum.link import definitions, limits
 from mecanum.link.mavlink import FIELD_RANGES, message_fields
+from mecanum.link.robot_program import RobotProgram, RobotProgramError
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -69,24 +70,27 @@ def value_sets(msg: str, n_random: int = 6, seed: int = 1) -> list[dict[str, int
     return [{f: pick(k, f, t, e) for f, t, e in fields} for k in kinds]
 
 
-class Robot:
-    def __init__(self) -> None:
-        path = ROOT / "build" / "transport" / "gcc" / "mec_link_robot"
-        if not path.is_file():
-            pytest.fail(f"{path} is missing: build it with `make proto-robot`")
-        self.p = subprocess.Popen([str(path)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+class Robot(RobotProgram):
+    """The robot program (mecanum.link.robot_program) as the tests use it: a missing program or
+    one that ends mid-answer fails the test, an empty answer line is an error, and close
+    asserts that the program ended with status 0. ``args``: the program's arguments (a
+    signing key in hex)."""
+
+    def __init__(self, *args: str) -> None:
+        try:
+            super().__init__(args=args)
+        except RobotProgramError as exc:
+            pytest.fail(str(exc))
 
     def send(self, line: str) -> list[str]:
-        assert self.p.stdin and self.p.stdout
-        self.p.stdin.write(line + "\n")
-        self.p.stdin.flush()
-        out = []
-        while (l := self.p.stdout.readline().rstrip("\n")) != ".":
-            assert l, "robot program ended"
-            out.append(l)
+        try:
+            out = super().send(line)
+        except RobotProgramError as exc:
+            pytest.fail(str(exc))
+        assert all(out), f"robot program answered {line[:40]!r} with an empty line"
         return out
 
-    def close(self) -> None:
-        assert self.p.stdin
-        self.p.stdin.close()
-        assert self.p.wait(timeout=10) == 0
+    def close(self) -> int:
+        status = super().close()
+        assert status == 0
+        return status

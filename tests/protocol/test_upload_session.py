@@ -8,6 +8,7 @@ from __future__ import annotations
 import random
 import subprocess
 import zlib
+from pathlib import Path
 
 import pytest
 
@@ -15,6 +16,7 @@ from proto_support import ROOT, Robot
 from mecanum.link.bench import line_records
 from mecanum.link.can import CanCodec
 from mecanum.link.mavlink import MavlinkCodec
+from mecanum.link.robot_program import PROGRAM, RobotProgram, RobotProgramError
 from mecanum.link.upload import HostUpload, UploadError
 
 
@@ -63,9 +65,11 @@ class Channel:
         return bytes(b)
 
 
-def run_mavlink(robot: Robot, host: HostUpload, up: Channel, down: Channel, max_steps=20000) -> None:
-    codec = MavlinkCodec(system_id=255, component_id=190)
-    robot_codec = MavlinkCodec()
+def run_upload(robot: Robot, host: HostUpload, exchange, max_steps: int = 20000) -> None:
+    """Drives ``host`` against ``robot`` until the upload is done: when the host has nothing to
+    send, the robot's clock moves on by one host reply timeout and the host is told; otherwise
+    ``exchange(pending)`` carries the host's messages to the robot and returns the host's next
+    messages (what its handlers answered to the robot's replies)."""
     pending = host.start()
     t_ms = 0
     for _ in range(max_steps):
@@ -76,6 +80,15 @@ def run_mavlink(robot: Robot, host: HostUpload, up: Channel, down: Channel, max_
             robot.send(f"T {t_ms}")
             pending = host.on_timeout()
             continue
+        pending = exchange(pending)
+    pytest.fail("upload did not finish")
+
+
+def run_mavlink(robot: Robot, host: HostUpload, up: Channel, down: Channel, max_steps=20000) -> None:
+    codec = MavlinkCodec(system_id=255, component_id=190)
+    robot_codec = MavlinkCodec()
+
+    def exchange(pending: list) -> list:
         frames = up([codec.encode(n, f) for n, f in pending])
         pending = []
         for fr in frames:
@@ -90,21 +103,15 @@ def run_mavlink(robot: Robot, host: HostUpload, up: Channel, down: Channel, max_
                 except ValueError:
                     continue  # corrupted on the way back: as lost
                 pending += host.on_message(name, fields)
-    pytest.fail("upload did not finish")
+        return pending
+
+    run_upload(robot, host, exchange, max_steps)
 
 
 def run_can(robot: Robot, host: HostUpload, up: Channel, down: Channel, max_steps=20000) -> None:
     codec = CanCodec(1)
-    pending = host.start()
-    t_ms = 0
-    for _ in range(max_steps):
-        if host.done:
-            return
-        if not pending:
-            t_ms += 300
-            robot.send(f"T {t_ms}")
-            pending = host.on_timeout()
-            continue
+
+    def exchange(pending: list) -> list:
         frames = []
         for name, fields in pending:
             f = {k: v for k, v in fields.items() if k not in ("target_system", "target_component")}
@@ -125,7 +132,9 @@ def run_can(robot: Robot, host: HostUpload, up: Channel, down: Channel, max_step
                     continue
                 assert node == 1
                 pending += host.on_message(name, fields)
-    pytest.fail("upload did not finish")
+        return pending
+
+    run_upload(robot, host, exchange, max_steps)
 
 
 def robot_crc(robot: Robot, traj_id: int) -> tuple[int, int, int]:
@@ -198,6 +207,38 @@ def test_second_begin_supersedes_over_mavlink(robot):
     assert robot_crc(robot, 30)[0] == -707
     (stats,) = robot.send("S")
     assert stats.split()[2] == "1"  # superseded
+
+
+def test_robot_program_answers_and_reports_a_missing_or_ended_program(tmp_path):
+    with RobotProgram() as r:
+        assert r.path == PROGRAM
+        (stats,) = r.send("S")
+        assert stats.split()[0] == "S"
+    with pytest.raises(RobotProgramError, match=r"mec_link_robot is missing: build it with `make proto-robot`"):
+        RobotProgram(tmp_path / "mec_link_robot")
+    # a program that reads the command, answers half and exits: an error naming the status
+    sh = RobotProgram(Path("/bin/sh"), ["-c", "read l; echo \"got $l\"; exit 3"])
+    with pytest.raises(RobotProgramError, match=r"ended with exit status 3 before it answered 'S'"):
+        sh.send("S")
+    assert sh.close() == 3
+
+
+def test_benchmark_command_lines_are_checked_and_recorded(capsys):
+    from mecanum.link import bench, bench_live
+
+    for main, argv, message in (
+            (bench.main, ["--segments", "0"], "--segments must be in [1, 2048] (the robot program's buffer)"),
+            (bench_live.main, ["--segments", "2049"],
+             "--segments must be in [1, 2048] (SITL's upload buffer holds 2,049 records)"),
+            (bench_live.main, ["--latency-ms", "0"], "--latency-ms must be in (0, 1000]")):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+        assert capsys.readouterr().err.endswith(f": error: {message}\n")
+    _, args, command = bench.bench_arguments("mecanum.link.bench", "d", ["--window", "8", "--segments", "5"],
+                                             lambda ap: ap.add_argument("--window", type=int), "note")
+    assert (args.segments, args.window, args.out) == (5, 8, None)
+    assert command == "python -m mecanum.link.bench --window 8 --segments 5"
 
 
 def test_host_upload_refuses_bad_arguments():
@@ -285,11 +326,7 @@ def test_malformed_input_changes_nothing(robot):
 
 class SignedRobot(Robot):
     def __init__(self, key: bytes) -> None:
-        path = ROOT / "build" / "transport" / "gcc" / "mec_link_robot"
-        if not path.is_file():
-            pytest.fail(f"{path} is missing: build it with `make proto-robot`")
-        self.p = subprocess.Popen([str(path), key.hex()], stdin=subprocess.PIPE,
-                                  stdout=subprocess.PIPE, text=True)
+        super().__init__(key.hex())
 
 
 KEY = bytes(range(1, 33))

@@ -9,23 +9,14 @@ import time
 
 import pytest
 
+from mecanum.hil.scenario import enum, wait_mode
 from mecanum.link.identity import check_identity
 from mecanum.model.reference import figure_eight
 from mecanum.sitl import MavClient, SitlError, SitlProcess, trajectory_records, upload
 
-def _enum(name: str) -> dict[str, int]:
-    """Values of a dialect enum by entry name, read from the generated pymavlink dialect."""
-    from mecanum.link.mavlink import dialect
-
-    mod = dialect()
-    return {k: v for k, v in vars(mod).items() if k.startswith(name + "_") and isinstance(v, int)}
-
-
-MODE = _enum("MEC_MODE")
-CMDS = _enum("MEC_CMD")
-FAULT = _enum("MEC_FAULT")
-KIND = _enum("MEC_EVENT_KIND")
-ERR = _enum("MEC_ERROR")
+# Values of the dialect's enums by entry name.
+MODE, CMDS, FAULT, KIND, ERR = (enum(p) for p in ("MEC_MODE", "MEC_CMD", "MEC_FAULT", "MEC_EVENT_KIND",
+                                                  "MEC_ERROR"))
 
 
 def _set_app_param(c: MavClient, name: str, value: int) -> dict:
@@ -36,15 +27,6 @@ def _set_app_param(c: MavClient, name: str, value: int) -> dict:
         if r is not None and r[1]["param_id"] == name:
             return r[1]
     raise TimeoutError(f"no PARAM_VALUE for {name}")
-
-
-def _wait_mode(c: MavClient, mode: int, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        r = c.recv("MEC_STATUS", deadline - time.monotonic())
-        if r is not None and r[1]["mode"] == mode:
-            return True
-    return False
 
 
 @pytest.fixture
@@ -175,7 +157,7 @@ def test_link_loss_in_teleop_stops_within_watchdog_timeout(sitl_rt):
     # wheels at rest within the timeout plus the controlled stop (15/8 v / decel) plus link latency
     stop_s = 15 / 8 * 0.3 / 2.0
     assert t_stopped - t_last <= timeout_ms / 1000 + stop_s + 0.6
-    assert _wait_mode(c, MODE["MEC_MODE_FAULT"], 2.0)
+    assert wait_mode(c, MODE["MEC_MODE_FAULT"], 2.0)
     # latched until cleared
     assert c.command(CMDS["MEC_CMD_ARM"])["error"] == ERR["MEC_ERROR_STATE"]
     assert c.command(CMDS["MEC_CMD_CLEAR"])["mode"] == MODE["MEC_MODE_DISARMED"]
@@ -208,7 +190,7 @@ def test_emergency_stop_latches(sitl_rt):
         assert r is not None
         volts[r[1]["wheel"]] = r[1]["voltage_mv"]
     assert all(v == 0 for v in volts.values())
-    assert _wait_mode(c, MODE["MEC_MODE_ESTOP"], 2.0)
+    assert wait_mode(c, MODE["MEC_MODE_ESTOP"], 2.0)
     assert c.command(CMDS["MEC_CMD_CLEAR"])["mode"] == MODE["MEC_MODE_DISARMED"]
 
 
@@ -266,7 +248,7 @@ def test_robot_parameters_apply_at_rest_and_are_refused_while_moving(sitl_rt):
     assert v["param_value"] == 30000.0
     index = v["param_index"]
     c.send("MEC_TELEOP", {"vx_mm_s": 100, "vy_mm_s": 0, "omega_mrad_s": 0})
-    assert _wait_mode(c, MODE["MEC_MODE_TELEOP"], 2.0)
+    assert wait_mode(c, MODE["MEC_MODE_TELEOP"], 2.0)
     v = _set_app_param(c, "RATE_KP_UV_RADS", 40000)
     assert v["param_value"] == 30000.0
     deadline = time.monotonic() + 2.0
@@ -279,3 +261,52 @@ def test_robot_parameters_apply_at_rest_and_are_refused_while_moving(sitl_rt):
     c.send("MEC_PARAM_SET", {"index": index, "value": 40000})
     r = c.recv("MEC_PARAM_VALUE", 2.0)
     assert r is not None and r[1]["value"] == 30000 and r[1]["error"] == ERR["MEC_ERROR_STATE"]
+
+
+class _ScriptedLink:
+    """send/recv of MavClient's interface: records what is sent, answers from a list."""
+
+    def __init__(self, answers: list[tuple[str, dict] | None]) -> None:
+        self.sent: list[tuple[str, dict]] = []
+        self.answers = list(answers)
+        self.asked: list = []
+
+    def send(self, name: str, fields: dict) -> None:
+        self.sent.append((name, fields))
+
+    def recv(self, types, timeout_s: float):
+        assert timeout_s > 0
+        self.asked.append(types)
+        if not self.answers:
+            time.sleep(timeout_s)
+            return None
+        return self.answers.pop(0)
+
+
+def test_command_ack_skips_other_commands_and_times_out():
+    from mecanum.sitl.client import command_ack
+
+    arm, start = CMDS["MEC_CMD_ARM"], CMDS["MEC_CMD_START"]
+    ack = {"command": start, "error": 0, "mode": 2}
+    link = _ScriptedLink([None, ("MEC_COMMAND_ACK", {"command": arm, "error": 0, "mode": 1}),
+                          ("MEC_COMMAND_ACK", ack)])
+    assert command_ack(link, start, 7, 1.0) == ack
+    assert link.sent == [("MEC_COMMAND", {"command": start, "traj_id": 7})]
+    assert link.asked == ["MEC_COMMAND_ACK"] * 3
+    # only acknowledgements of another command: None once the time is up
+    link = _ScriptedLink([("MEC_COMMAND_ACK", {"command": arm, "error": 0, "mode": 1})])
+    t0 = time.monotonic()
+    assert command_ack(link, start, 0, 0.1) is None
+    assert time.monotonic() - t0 >= 0.1
+
+
+def test_recv_matching_returns_the_first_match_or_none():
+    from mecanum.sitl.client import recv_matching
+
+    types = ["MEC_STATUS", "MEC_EVENT"]
+    link = _ScriptedLink([("MEC_STATUS", {"mode": 1}), None, ("MEC_EVENT", {"mode": 3}),
+                          ("MEC_STATUS", {"mode": 3}), ("MEC_STATUS", {"mode": 4})])
+    assert recv_matching(link, types, lambda f: f["mode"] == 3, 1.0) == ("MEC_EVENT", {"mode": 3})
+    assert link.asked == [types] * 3 and link.sent == []
+    assert recv_matching(link, types, lambda f: f["mode"] == 4, 1.0) == ("MEC_STATUS", {"mode": 4})
+    assert recv_matching(link, types, lambda f: True, 0.05) is None

@@ -9,6 +9,7 @@ robot's signed answers without checking them, so the refusals can be seen.
 from __future__ import annotations
 
 import time
+from contextlib import closing
 
 from mecanum.link.mavlink import MavlinkCodec, dialect
 from mecanum.sitl import MavClient, SitlProcess
@@ -61,8 +62,7 @@ def signed_reply(c: MavClient, types: list[str], signed: bool = True, timeout_s:
 
 def test_keyed_sitl_refuses_unsigned_wrong_key_and_replay():
     with SitlProcess(speedup=1.0, extra_args=["--signing-key", KEY.hex()]) as s:
-        c = MavClient(s.address)   # unkeyed: sends raw frames, reads signed answers unchecked
-        try:
+        with closing(MavClient(s.address)) as c:   # unkeyed: sends raw frames, reads signed answers unchecked
             good = MavlinkCodec(255, 190, secret_key=KEY, link_id=5)
             wrong = MavlinkCodec(255, 190, secret_key=OTHER, link_id=5)
             c.send("MEC_COMMAND", ARM)                              # unsigned
@@ -88,11 +88,8 @@ def test_keyed_sitl_refuses_unsigned_wrong_key_and_replay():
             c.conn.write(arm)
             assert refused(answer(c, D.MEC_CMD_ARM), D.MAVLINK_MSG_ID_MEC_COMMAND)
             assert mode_now(c) == D.MEC_MODE_DISARMED
-        finally:
-            c.close()
         # a keyed client: its commands and parameter sets are taken, the robot's answers verified
-        k = MavClient(s.address, secret_key=KEY)
-        try:
+        with closing(MavClient(s.address, secret_key=KEY)) as k:
             assert k.command(D.MEC_CMD_ARM)["error"] == 0
             m = signed_reply(k, ["HEARTBEAT"])
             assert m is not None and m.get_signed() and m.custom_mode == D.MEC_MODE_IDLE  # verified
@@ -105,14 +102,11 @@ def test_keyed_sitl_refuses_unsigned_wrong_key_and_replay():
                 if r is not None and r[1]["param_id"] == "TLM_POSE_HZ":
                     value = r[1]["param_value"]
             assert value == 3.0
-        finally:
-            k.close()
 
 
 def test_setup_signing_provisions_and_protects_the_key():
     with SitlProcess(speedup=1.0) as s:
-        c = MavClient(s.address)
-        try:
+        with closing(MavClient(s.address)) as c:
             # no key yet: everything is taken, including the first key
             assert c.command(D.MEC_CMD_ARM)["error"] == 0
             assert c.command(D.MEC_CMD_DISARM)["error"] == 0
@@ -124,32 +118,18 @@ def test_setup_signing_provisions_and_protects_the_key():
             c.setup_signing(OTHER)
             r = c.recv("MEC_EVENT", 1.5)
             assert r is not None and refused(r, D.MAVLINK_MSG_ID_SETUP_SIGNING)
-        finally:
-            c.close()
-        w = MavClient(s.address, secret_key=OTHER)
-        try:
+        with closing(MavClient(s.address, secret_key=OTHER)) as w:
             w.setup_signing(bytes(32))
             time.sleep(0.2)
-        finally:
-            w.close()
-        c = MavClient(s.address)
-        try:
+        with closing(MavClient(s.address)) as c:
             c.send("MEC_COMMAND", ARM)                  # still keyed: the clear was refused
             assert refused(answer(c, D.MEC_CMD_ARM), D.MAVLINK_MSG_ID_MEC_COMMAND)
-        finally:
-            c.close()
-        k = MavClient(s.address, secret_key=KEY)
-        try:
+        with closing(MavClient(s.address, secret_key=KEY)) as k:
             assert k.command(D.MEC_CMD_ARM)["error"] == 0
             assert k.command(D.MEC_CMD_DISARM)["error"] == 0
             # signed with the current key: cleared
             k.setup_signing(bytes(32))
             time.sleep(0.2)
-        finally:
-            k.close()
-        c = MavClient(s.address)
-        try:
+        with closing(MavClient(s.address)) as c:
             assert c.command(D.MEC_CMD_ARM)["error"] == 0
             assert signed_reply(c, ["HEARTBEAT"], signed=False) is not None
-        finally:
-            c.close()

@@ -40,12 +40,11 @@ def set_param(c, name: str, value: int, timeout_s: float = 5.0) -> float:
 
 
 def wait_mode(c, mode: int, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        r = c.recv("MEC_STATUS", deadline - time.monotonic())
-        if r is not None and r[1]["mode"] == mode:
-            return True
-    return False
+    """Whether a MEC_STATUS reporting ``mode`` arrives on client ``c`` within timeout_s seconds
+    (reads and drops the other MEC_STATUS messages meanwhile)."""
+    from mecanum.sitl.client import recv_matching
+
+    return recv_matching(c, "MEC_STATUS", lambda f: f["mode"] == mode, timeout_s) is not None
 
 
 def arm(c) -> None:

@@ -29,18 +29,16 @@ import argparse
 import heapq
 import json
 import struct
-import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from .can import CanCodec
 from .mavlink import MavlinkCodec
 from .records import RECORD_BYTES, RECORD_FIELDS
+from .robot_program import RobotProgram, RobotProgramError
 from .upload import HostUpload
-
-ROOT = Path(__file__).resolve().parents[4]
-ROBOT = ROOT / "build" / "transport" / "gcc" / "mec_link_robot"
 
 
 # ---- CAN frame length ---------------------------------------------------------------------------
@@ -111,25 +109,11 @@ class Sim:
         return direction, frame
 
 
-class RobotProcess:
-    def __init__(self) -> None:
-        if not ROBOT.is_file():
-            raise SystemExit(f"{ROBOT} is missing: build it with `make proto-robot`")
-        self.p = subprocess.Popen([str(ROBOT)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-
-    def send(self, line: str) -> list[str]:
-        assert self.p.stdin and self.p.stdout
-        self.p.stdin.write(line + "\n")
-        self.p.stdin.flush()
-        out = []
-        while (l := self.p.stdout.readline().rstrip("\n")) != ".":
-            out.append(l)
-        return out
-
-    def close(self) -> None:
-        assert self.p.stdin
-        self.p.stdin.close()
-        self.p.wait(timeout=10)
+def _robot() -> RobotProgram:
+    try:
+        return RobotProgram()
+    except RobotProgramError as exc:
+        raise SystemExit(str(exc)) from None
 
 
 def line_records(n_segments: int, seed: int = 0) -> list[dict[str, int]]:
@@ -156,7 +140,7 @@ def line_records(n_segments: int, seed: int = 0) -> list[dict[str, int]]:
 def run_windowed(link: LinkModel, transport: str, n_segments: int, window: int) -> dict:
     recs = line_records(n_segments)
     host = HostUpload(1, recs, window=window)
-    robot = RobotProcess()
+    robot = _robot()
     sim = Sim(link)
     mav_host, mav_robot = MavlinkCodec(255, 190), MavlinkCodec(1, 1)
     can = CanCodec(1)
@@ -313,17 +297,32 @@ def emit_figures(figs: list[dict], out: Path | None) -> None:
         out.write_text(json.dumps(figs, indent=1) + "\n")
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mecanum.link.bench", description=__doc__.split("\n")[0])
+def bench_arguments(module: str, description: str, argv: list[str] | None,
+                    add_option: Callable[[argparse.ArgumentParser], object],
+                    buffer_note: str) -> tuple[argparse.ArgumentParser, argparse.Namespace, str]:
+    """Parses the command line of the upload benchmark ``python -m <module>``.
+
+    Options, in this order in the help: --segments N (default 1000), those ``add_option`` adds
+    to the parser, --out FILE. argv None means sys.argv[1:]. --segments outside [1, 2048] is a
+    usage error (exit status 2) ending with ``(<buffer_note>)``. Returns the parser (for the
+    caller's own checks), the arguments, and the command line as the figures record it.
+    """
+    ap = argparse.ArgumentParser(prog=f"python -m {module}", description=description)
     ap.add_argument("--segments", type=int, default=1000)
-    ap.add_argument("--window", type=int, default=64)
+    add_option(ap)
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
     if not 1 <= args.segments <= 2048:
-        ap.error("--segments must be in [1, 2048] (the robot program's buffer)")
-    command = "python -m mecanum.link.bench " + " ".join(argv if argv is not None else sys.argv[1:])
-    figs = figures(args.segments, args.window, command.strip())
-    emit_figures(figs, args.out)
+        ap.error(f"--segments must be in [1, 2048] ({buffer_note})")
+    command = f"python -m {module} " + " ".join(argv if argv is not None else sys.argv[1:])
+    return ap, args, command.strip()
+
+
+def main(argv: list[str] | None = None) -> int:
+    _, args, command = bench_arguments("mecanum.link.bench", __doc__.split("\n")[0], argv,
+                                       lambda ap: ap.add_argument("--window", type=int, default=64),
+                                       "the robot program's buffer")
+    emit_figures(figures(args.segments, args.window, command), args.out)
     return 0
 
 

@@ -22,14 +22,11 @@ one runs in wall-clock time on sockets:
 
 from __future__ import annotations
 
-import argparse
 import socket
-import sys
 import threading
 import time
-from pathlib import Path
 
-from .bench import MISSION_ITEM_BYTES, emit_figures, line_records, mission_blob, mission_item
+from .bench import MISSION_ITEM_BYTES, bench_arguments, emit_figures, line_records, mission_blob, mission_item
 
 __all__ = ["upload_windowed", "upload_mission", "figures", "main"]
 
@@ -185,18 +182,12 @@ def figures(n_segments: int, latency_s: float, command: str) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mecanum.link.bench_live", description=__doc__.split("\n")[0])
-    ap.add_argument("--segments", type=int, default=1000)
-    ap.add_argument("--latency-ms", type=float, default=20.0)
-    ap.add_argument("--out", type=Path)
-    args = ap.parse_args(argv)
-    if not 1 <= args.segments <= 2048:
-        ap.error("--segments must be in [1, 2048] (SITL's upload buffer holds 2,049 records)")
+    ap, args, command = bench_arguments("mecanum.link.bench_live", __doc__.split("\n")[0], argv,
+                                        lambda ap: ap.add_argument("--latency-ms", type=float, default=20.0),
+                                        "SITL's upload buffer holds 2,049 records")
     if not 0 < args.latency_ms <= 1000:
         ap.error("--latency-ms must be in (0, 1000]")
-    command = "python -m mecanum.link.bench_live " + " ".join(argv if argv is not None else sys.argv[1:])
-    figs = figures(args.segments, args.latency_ms / 1000.0, command.strip())
-    emit_figures(figs, args.out)
+    emit_figures(figures(args.segments, args.latency_ms / 1000.0, command), args.out)
     return 0
 
 

@@ -118,28 +118,23 @@ def add_params_commands(subparsers) -> argparse.ArgumentParser:
         q.add_argument("--signing-key-file", metavar="FILE",
                        help="MAVLink 2 signing key of a keyed robot: a file of 64 hex digits")
 
-    q = sub.add_parser("list", help="every parameter: name, value, unit, range")
-    common(q)
-    q.set_defaults(func=cmd_list)
-    q = sub.add_parser("get", help="print one parameter's value")
-    q.add_argument("name", metavar="NAME", help="parameter name, e.g. WDG_TIMEOUT_MS")
-    common(q)
-    q.set_defaults(func=cmd_get)
-    q = sub.add_parser("set", help="set one parameter, read it back")
-    q.add_argument("name", metavar="NAME", help="parameter name, e.g. WDG_TIMEOUT_MS")
-    q.add_argument("value", metavar="VALUE", help="integer in the unit the name carries")
-    common(q)
-    q.set_defaults(func=cmd_set)
-    q = sub.add_parser("save", help="write every parameter to a YAML file")
-    q.add_argument("file", metavar="FILE", help="YAML file to write")
-    common(q)
-    q.set_defaults(func=cmd_save)
-    q = sub.add_parser("load", help="set the parameters of a YAML file that differ (all checked first)")
-    q.add_argument("file", metavar="FILE", help="YAML file (as save writes it)")
-    common(q)
-    q.set_defaults(func=cmd_load)
-    q = sub.add_parser("diff", help="differences between a YAML file and the robot (exit 1 if any)")
-    q.add_argument("file", metavar="FILE", help="YAML file (as save writes it)")
-    common(q)
-    q.set_defaults(func=cmd_diff)
+    name = ("name", "NAME", "parameter name, e.g. WDG_TIMEOUT_MS")
+    saved = ("file", "FILE", "YAML file (as save writes it)")
+    # (action, help, positional arguments as (dest, metavar, help), handler); the positionals
+    # come before the connection options in each usage line.
+    actions = (
+        ("list", "every parameter: name, value, unit, range", (), cmd_list),
+        ("get", "print one parameter's value", (name,), cmd_get),
+        ("set", "set one parameter, read it back",
+         (name, ("value", "VALUE", "integer in the unit the name carries")), cmd_set),
+        ("save", "write every parameter to a YAML file", (("file", "FILE", "YAML file to write"),), cmd_save),
+        ("load", "set the parameters of a YAML file that differ (all checked first)", (saved,), cmd_load),
+        ("diff", "differences between a YAML file and the robot (exit 1 if any)", (saved,), cmd_diff),
+    )
+    for action, action_help, positionals, handler in actions:
+        q = sub.add_parser(action, help=action_help)
+        for dest, metavar, arg_help in positionals:
+            q.add_argument(dest, metavar=metavar, help=arg_help)
+        common(q)
+        q.set_defaults(func=handler)
     return p

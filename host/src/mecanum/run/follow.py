@@ -117,13 +117,12 @@ class LoggedLink:
                 return name, d
 
     def command(self, cmd: int, traj_id: int = 0, timeout_s: float = 2.0) -> dict:
-        self.send("MEC_COMMAND", {"command": cmd, "traj_id": traj_id})
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            r = self.recv("MEC_COMMAND_ACK", deadline - time.monotonic())
-            if r is not None and r[1]["command"] == cmd:
-                return r[1]
-        raise RunError(f"the robot did not acknowledge command {cmd} within {timeout_s:g} s")
+        from ..sitl.client import command_ack
+
+        ack = command_ack(self, cmd, traj_id, timeout_s)
+        if ack is None:
+            raise RunError(f"the robot did not acknowledge command {cmd} within {timeout_s:g} s")
+        return ack
 
 
 class CanLoggedLink:

@@ -5,13 +5,13 @@ from __future__ import annotations
 import os
 import socket
 import time
-from typing import Any
+from typing import Any, Callable
 
 from pymavlink import mavutil
 
 from mecanum.link.mavlink import MavlinkCodec, dialect
 
-__all__ = ["MavClient", "read_key_file", "unreachable"]
+__all__ = ["MavClient", "command_ack", "read_key_file", "recv_matching", "unreachable"]
 
 
 def unreachable(address: str, timeout_s: float) -> str | None:
@@ -46,6 +46,35 @@ def read_key_file(path: str | os.PathLike) -> bytes:
         raise ValueError(f"signing key file {str(path)!r} must hold exactly 64 hex digits (32 bytes), "
                          f"it holds {len(text)} characters")
     return bytes.fromhex(text)
+
+
+def recv_matching(link: Any, types: str | list[str], match: Callable[[dict], bool],
+                  timeout_s: float) -> tuple[str, dict] | None:
+    """The first message of ``types`` whose fields satisfy ``match``, as (name, fields), read
+    from ``link`` within timeout_s seconds; None when none comes in time.
+
+    ``link`` is anything with MavClient's ``recv(types, timeout_s)`` (MavClient,
+    mecanum.link.canclient.CanClient, mecanum.run.follow.LoggedLink); the messages that do not
+    match are read and dropped. Each caller turns None into its own answer or error.
+    """
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        r = link.recv(types, deadline - time.monotonic())
+        if r is not None and match(r[1]):
+            return r
+    return None
+
+
+def command_ack(link: Any, cmd: int, traj_id: int, timeout_s: float) -> dict | None:
+    """Sends MEC_COMMAND(cmd, traj_id) on ``link`` and returns the fields of the first
+    MEC_COMMAND_ACK for ``cmd`` within timeout_s seconds, or None when none comes.
+
+    ``link`` as in recv_matching, with MavClient's ``send(name, fields)`` too;
+    acknowledgements of other commands are read and skipped.
+    """
+    link.send("MEC_COMMAND", {"command": cmd, "traj_id": traj_id})
+    r = recv_matching(link, "MEC_COMMAND_ACK", lambda f: f["command"] == cmd, timeout_s)
+    return None if r is None else r[1]
 
 
 class MavClient:
@@ -160,13 +189,10 @@ class MavClient:
 
     def command(self, cmd: int, traj_id: int = 0, timeout_s: float = 2.0) -> dict:
         """Sends MEC_COMMAND and returns its MEC_COMMAND_ACK's fields (TimeoutError if none)."""
-        self.send("MEC_COMMAND", {"command": cmd, "traj_id": traj_id})
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            r = self.recv("MEC_COMMAND_ACK", deadline - time.monotonic())
-            if r is not None and r[1]["command"] == cmd:
-                return r[1]
-        raise TimeoutError(f"no MEC_COMMAND_ACK for command {cmd} within {timeout_s} s")
+        ack = command_ack(self, cmd, traj_id, timeout_s)
+        if ack is None:
+            raise TimeoutError(f"no MEC_COMMAND_ACK for command {cmd} within {timeout_s} s")
+        return ack
 
     def close(self) -> None:
         self.conn.close()

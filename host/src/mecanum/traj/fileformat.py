@@ -30,6 +30,7 @@ import numpy as np
 
 from ..link.errors import EncodeError
 from ..link.records import RECORD_FIELDS, record_bytes
+from ._text import read_text
 from .errors import TrajFileError
 from .segments import DURATION_MAX_US, DURATION_MIN_US, SegmentedTrajectory, Tolerance
 
@@ -120,10 +121,4 @@ def loads(text: str, source: str = "trajectory") -> TrajectoryFile:
 
 
 def read(path: str | os.PathLike) -> TrajectoryFile:
-    try:
-        text = open(path, encoding="utf-8").read()
-    except FileNotFoundError:
-        raise TrajFileError(f"trajectory file {path} not found") from None
-    except UnicodeDecodeError:
-        raise TrajFileError(f"trajectory file {path} is not UTF-8 text") from None
-    return loads(text, str(path))
+    return loads(read_text(path, "trajectory file", TrajFileError), str(path))

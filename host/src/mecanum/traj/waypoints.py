@@ -25,6 +25,7 @@ from typing import Sequence
 import numpy as np
 
 from ..model.reference import Trajectory
+from ._text import read_text
 from .errors import WaypointError
 
 __all__ = ["COLUMNS", "read_waypoints", "parse_waypoints", "from_waypoints"]
@@ -78,13 +79,7 @@ def parse_waypoints(text: str, source: str = "waypoints") -> np.ndarray:
 
 
 def read_waypoints(path: str | os.PathLike) -> np.ndarray:
-    try:
-        text = open(path, encoding="utf-8").read()
-    except FileNotFoundError:
-        raise WaypointError(f"waypoint file {path} not found") from None
-    except UnicodeDecodeError:
-        raise WaypointError(f"waypoint file {path} is not UTF-8 text") from None
-    return parse_waypoints(text, str(path))
+    return parse_waypoints(read_text(path, "waypoint file", WaypointError), str(path))
 
 
 def from_waypoints(waypoints: Sequence[Sequence[float]] | np.ndarray, mode: str = "stop",
