@@ -57,3 +57,16 @@ def test_campaign_refuses_bad_arguments():
         campaign(0)
     with pytest.raises(FaultError, match="seed"):
         campaign(1, seed="x")
+
+
+def test_campaign_without_its_robot_program_says_how_to_build_it(tmp_path):
+    with pytest.raises(FaultError, match="is missing: build it with `make proto-robot`"):
+        campaign(1, robot_path=tmp_path / "mec_link_robot")
+
+
+def test_campaign_robot_program_that_dies_is_a_fault(tmp_path):
+    dead = tmp_path / "mec_link_robot"
+    dead.write_text("#!/bin/sh\nexit 3\n")
+    dead.chmod(0o755)
+    with pytest.raises(FaultError, match="exit status 3"):
+        campaign(1, robot_path=dead)

@@ -1,10 +1,12 @@
 """The upload benchmark's building blocks: CAN frame lengths within the bounds of the CAN
 specification, and a short windowed upload against the C robot that beats the mission
-protocol over the same link model."""
+protocol over the same link model; the benchmarks' command lines checked and recorded."""
 
 from __future__ import annotations
 
 import random
+
+import pytest
 
 from mecanum.link import bench
 
@@ -45,3 +47,21 @@ def test_live_upload_to_sitl_beats_mission_protocol_over_the_same_latency():
     # every mission item costs a round trip (>= 20 ms): 82 of them
     assert m["time_s"] >= 82 * 0.020
     assert w["time_s"] * 5 < m["time_s"]
+
+
+def test_benchmark_command_lines_are_checked_and_recorded(capsys):
+    from mecanum.link import bench, bench_live
+
+    for main, argv, message in (
+            (bench.main, ["--segments", "0"], "--segments must be in [1, 2048] (the robot program's buffer)"),
+            (bench_live.main, ["--segments", "2049"],
+             "--segments must be in [1, 2048] (SITL's upload buffer holds 2,049 records)"),
+            (bench_live.main, ["--latency-ms", "0"], "--latency-ms must be in (0, 1000]")):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+        assert capsys.readouterr().err.endswith(f": error: {message}\n")
+    _, args, command = bench.bench_arguments("mecanum.link.bench", "d", ["--window", "8", "--segments", "5"],
+                                             lambda ap: ap.add_argument("--window", type=int), "note")
+    assert (args.segments, args.window, args.out) == (5, 8, None)
+    assert command == "python -m mecanum.link.bench --window 8 --segments 5"

@@ -223,24 +223,6 @@ def test_robot_program_answers_and_reports_a_missing_or_ended_program(tmp_path):
     assert sh.close() == 3
 
 
-def test_benchmark_command_lines_are_checked_and_recorded(capsys):
-    from mecanum.link import bench, bench_live
-
-    for main, argv, message in (
-            (bench.main, ["--segments", "0"], "--segments must be in [1, 2048] (the robot program's buffer)"),
-            (bench_live.main, ["--segments", "2049"],
-             "--segments must be in [1, 2048] (SITL's upload buffer holds 2,049 records)"),
-            (bench_live.main, ["--latency-ms", "0"], "--latency-ms must be in (0, 1000]")):
-        with pytest.raises(SystemExit) as exc:
-            main(argv)
-        assert exc.value.code == 2
-        assert capsys.readouterr().err.endswith(f": error: {message}\n")
-    _, args, command = bench.bench_arguments("mecanum.link.bench", "d", ["--window", "8", "--segments", "5"],
-                                             lambda ap: ap.add_argument("--window", type=int), "note")
-    assert (args.segments, args.window, args.out) == (5, 8, None)
-    assert command == "python -m mecanum.link.bench --window 8 --segments 5"
-
-
 def test_host_upload_refuses_bad_arguments():
     from mecanum.link.errors import EncodeError
     recs = make_records(3, seed=6)

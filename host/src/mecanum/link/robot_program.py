@@ -46,25 +46,33 @@ class RobotProgram:
         instead of waiting for an answer that cannot come.
         """
         assert self.p.stdin and self.p.stdout
-        self.p.stdin.write(line + "\n")
-        self.p.stdin.flush()
+        try:
+            self.p.stdin.write(line + "\n")
+            self.p.stdin.flush()
+        except BrokenPipeError:
+            raise self._ended(line) from None
         out = []
         while True:
             raw = self.p.stdout.readline()
             if not raw:
-                status = self.p.wait(timeout=10)
-                raise RobotProgramError(f"{self.path} ended with exit status {status} before "
-                                        f"it answered {line[:40]!r}")
+                raise self._ended(line)
             text = raw.rstrip("\n")
             if text == ".":
                 return out
             out.append(text)
 
+    def _ended(self, line: str) -> RobotProgramError:
+        status = self.p.wait(timeout=10)
+        return RobotProgramError(f"{self.path} ended with exit status {status} before it answered {line[:40]!r}")
+
     def close(self) -> int:
         """Closes the program's input, waits (10 s at most) for it to end and returns its exit
         status (0: it ended cleanly); subprocess.TimeoutExpired if it does not end."""
         assert self.p.stdin
-        self.p.stdin.close()
+        try:
+            self.p.stdin.close()
+        except BrokenPipeError:     # it had already ended: its status says how
+            pass
         return self.p.wait(timeout=10)
 
     def __enter__(self) -> RobotProgram:

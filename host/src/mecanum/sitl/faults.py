@@ -26,7 +26,6 @@ import json
 import random
 import select
 import socket
-import subprocess
 import threading
 import time
 from collections import Counter
@@ -34,11 +33,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from mecanum.link.robot_program import PROGRAM, RobotProgram, RobotProgramError
+
 __all__ = ["FaultError", "Damage", "split_frames", "LinkProxy", "SessionResult", "CampaignResult",
            "random_trajectory", "campaign", "main"]
 
 ROOT = Path(__file__).resolve().parents[4]
-ROBOT = ROOT / "build" / "transport" / "gcc" / "mec_link_robot"
+ROBOT = PROGRAM
 
 
 class FaultError(ValueError):
@@ -340,27 +341,20 @@ def random_trajectory(rng: random.Random, max_segments: int = 60) -> tuple[list[
     return recs, feasible
 
 
-class _Robot:
+class _Robot(RobotProgram):
+    """The robot program of the campaign; its failures are the campaign's (FaultError)."""
+
     def __init__(self, path: Path) -> None:
-        if not path.is_file():
-            raise FaultError(f"{path} is missing: build it with 'make proto-robot'")
-        self.p = subprocess.Popen([str(path)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1)
+        try:
+            super().__init__(path)
+        except RobotProgramError as exc:
+            raise FaultError(str(exc)) from None
 
     def send(self, line: str) -> list[str]:
-        assert self.p.stdin and self.p.stdout
-        self.p.stdin.write(line + "\n")
-        self.p.stdin.flush()
-        out = []
-        while (ln := self.p.stdout.readline().rstrip("\n")) != ".":
-            if ln == "" and self.p.poll() is not None:
-                raise FaultError(f"mec_link_robot exited with status {self.p.returncode}")
-            out.append(ln)
-        return out
-
-    def close(self) -> None:
-        if self.p.stdin:
-            self.p.stdin.close()
-        self.p.wait(timeout=10)
+        try:
+            return super().send(line)
+        except RobotProgramError as exc:
+            raise FaultError(str(exc)) from None
 
 
 @dataclass(frozen=True)
