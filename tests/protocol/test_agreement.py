@@ -16,7 +16,7 @@ import pytest
 from proto_support import ROOT
 from mecanum.link import definitions, limits, records
 from mecanum.link.can import SEGMENT_PARTS
-from mecanum.link.mavlink import dialect_messages, message_fields
+from mecanum.link.mavlink import dialect_enum, dialect_messages, message_fields
 
 CORE_INC = ROOT / "firmware" / "core" / "include" / "mecanum"
 _SIZES = {"uint8_t": (8, False), "int8_t": (8, True), "uint16_t": (16, False), "int16_t": (16, True),
@@ -171,3 +171,13 @@ def test_board_ids_are_the_protocols():
     assert set(mi.BOARD_IDS) == set(boards) - {0}
     for v, name in mi.BOARD_IDS.items():  # "stm32f405-robot" is MEC_BOARD_STM32F405_ROBOT
         assert name == boards[v].removeprefix("MEC_BOARD_").lower().replace("_", "-"), (v, name)
+
+
+def test_dialect_enum_is_the_xml_enum_without_the_sentinel():
+    xml = ROOT / "shared" / "protocol" / "mecanum.xml"
+    entries = {e.get("name"): int(e.get("value"))
+               for en in ET.parse(xml).getroot().iter("enum") if en.get("name") == "MEC_MODE"
+               for e in en.iter("entry")}
+    assert len(entries) >= 3
+    assert dialect_enum("MEC_MODE") == entries
+    assert dialect_enum("MEC_NO_SUCH_ENUM") == {}

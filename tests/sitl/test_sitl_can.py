@@ -17,19 +17,14 @@ from mecanum.link.canbus import CanLink, CanLinkError, parse_can_spec
 from mecanum.link.upload import HostUpload, UploadError
 from mecanum.model.reference import figure_eight
 from mecanum.sitl import MavClient, SitlError, SitlProcess, trajectory_records
+from mecanum.link.mavlink import dialect_enum
 from mecanum.sitl.process import binary_path, find_free_port
 
 
-def _enum(name: str) -> dict[str, int]:
-    from mecanum.link.mavlink import dialect
-
-    return {k: v for k, v in vars(dialect()).items() if k.startswith(name + "_") and isinstance(v, int)}
-
-
-MODE = _enum("MEC_MODE")
-CMDS = _enum("MEC_CMD")
-ERR = _enum("MEC_ERROR")
-KIND = _enum("MEC_EVENT_KIND")
+MODE = dialect_enum("MEC_MODE")
+CMDS = dialect_enum("MEC_CMD")
+ERR = dialect_enum("MEC_ERROR")
+KIND = dialect_enum("MEC_EVENT_KIND")
 
 
 @pytest.fixture

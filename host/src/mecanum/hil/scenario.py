@@ -25,10 +25,10 @@ TELEMETRY = ("MEC_WHEEL_STATE", "MEC_WHEEL_COUNT", "MEC_SLIP", "MEC_TRAJ_PROGRES
 
 
 def enum(prefix: str) -> dict[str, int]:
-    """Values of a dialect enum by entry name (from the generated dialect)."""
-    from mecanum.link.mavlink import dialect
+    """Values of a dialect enum by entry name (``mecanum.link.mavlink.dialect_enum``)."""
+    from mecanum.link.mavlink import dialect_enum
 
-    return {k: v for k, v in vars(dialect()).items() if k.startswith(prefix + "_") and isinstance(v, int)}
+    return dialect_enum(prefix)
 
 
 def set_param(c, name: str, value: int, timeout_s: float = 5.0) -> float:

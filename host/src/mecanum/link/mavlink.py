@@ -24,7 +24,7 @@ from typing import Any
 from . import definitions, limits
 from .errors import DecodeError, DefinitionError, EncodeError
 
-__all__ = ["dialect", "dialect_messages", "message_fields", "MavlinkCodec", "FIELD_RANGES"]
+__all__ = ["dialect", "dialect_enum", "dialect_messages", "message_fields", "MavlinkCodec", "FIELD_RANGES"]
 
 _TYPE_RANGES = {
     "uint8_t": (0, 0xFF), "int8_t": (-0x80, 0x7F),
@@ -98,6 +98,14 @@ def message_fields(name: str) -> list[tuple[str, str, str | None]]:
     if spec is None:
         raise EncodeError(f"unknown message {name!r} (not in mecanum.xml)")
     return list(spec[1])
+
+
+def dialect_enum(prefix: str) -> dict[str, int]:
+    """Entry name -> value of the dialect enum whose entries start with ``prefix + "_"``
+    (``dialect_enum("MEC_MODE")["MEC_MODE_IDLE"]``), without pymavlink's ``<ENUM>_ENUM_END``
+    sentinel; empty for a prefix no enum has."""
+    return {k: v for k, v in vars(dialect()).items()
+            if k.startswith(prefix + "_") and isinstance(v, int) and not k.endswith("_ENUM_END")}
 
 
 def dialect_messages() -> dict[str, int]:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from ..link.mavlink import dialect_enum
 from .writer import RunWriter
 
 __all__ = ["RunError", "RunResult", "LoggedLink", "CanLoggedLink", "execute_run", "status_line",
@@ -28,12 +29,6 @@ __all__ = ["RunError", "RunResult", "LoggedLink", "CanLoggedLink", "execute_run"
 
 class RunError(ValueError):
     """A run could not be made; the message is one sentence saying why."""
-
-
-def _enum(prefix: str) -> dict[str, int]:
-    from ..link.mavlink import dialect
-
-    return {k: v for k, v in vars(dialect()).items() if k.startswith(prefix + "_") and isinstance(v, int)}
 
 
 class LoggedLink:
@@ -255,8 +250,8 @@ def execute_run(address: str, traj_path: str | Path, out_dir: str | Path, *, tra
     on_can = isinstance(address, str) and address.startswith("can:")
     if not on_can:
         _check_reachable(address, identity_timeout_s)
-    cmd = _enum("MEC_CMD")
-    mode = _enum("MEC_MODE")
+    cmd = dialect_enum("MEC_CMD")
+    mode = dialect_enum("MEC_MODE")
     try:
         if on_can and secret_key is not None:
             raise RunError("a signing key applies to MAVLink only: CAN has no message signing")

@@ -9,20 +9,14 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from ..link.mavlink import dialect_enum
+
 __all__ = ["RunStats", "fault_names"]
-
-
-def _enum(prefix: str) -> dict[str, int]:
-    from ..link.mavlink import dialect
-
-    mod = dialect()
-    return {k: v for k, v in vars(mod).items() if k.startswith(prefix + "_") and isinstance(v, int)
-            and not k.endswith("_ENUM_END")}
 
 
 def fault_names(flags: int) -> list[str]:
     """Names of the MEC_FAULT bits set in flags, short form ("SATURATION")."""
-    return [k[len("MEC_FAULT_"):] for k, v in sorted(_enum("MEC_FAULT").items(), key=lambda kv: kv[1])
+    return [k[len("MEC_FAULT_"):] for k, v in sorted(dialect_enum("MEC_FAULT").items(), key=lambda kv: kv[1])
             if v and flags & v]
 
 
@@ -30,8 +24,8 @@ class RunStats:
     """Accumulates tracking error, energy proxy, events and faults from decoded messages."""
 
     def __init__(self) -> None:
-        self._fault = _enum("MEC_FAULT")
-        self._kind = _enum("MEC_EVENT_KIND")
+        self._fault = dialect_enum("MEC_FAULT")
+        self._kind = dialect_enum("MEC_EVENT_KIND")
         self.traj_time_s: float | None = None
         self.traj_id = 0
         self.voltage_v: dict[int, float] = {}
