@@ -3,11 +3,12 @@ from __future__ import annotations
 
 import importlib.util
 import re
-import subprocess
 import tomllib
 from pathlib import Path
 
 import pytest
+
+from mecanum.link.identity import checkout_build_hash
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "build" / "stm32f4"
@@ -40,9 +41,4 @@ def protocol_hash32() -> int:
 
 
 def git_head64() -> int | None:
-    try:
-        out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True,
-                             text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return None
-    return int(out[:16], 16)
+    return checkout_build_hash(ROOT)

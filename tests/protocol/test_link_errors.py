@@ -11,7 +11,7 @@ import pytest
 from mecanum.link import definitions, records
 from mecanum.link.can import CanCodec
 from mecanum.link.errors import DecodeError, EncodeError, LinkError, ProtocolMismatchError
-from mecanum.link.identity import check_identity
+from mecanum.link.identity import check_identity, checkout_build_hash
 from mecanum.link.mavlink import MavlinkCodec
 
 REC = dict(duration_us=20000, x_um=1, y_um=-2, psi_urad=3, vx_um_s=-4, vy_um_s=5,
@@ -114,6 +114,22 @@ def test_identity_check():
     assert "unknown error code" in definitions.describe_error(999)
     with pytest.raises(LinkError):
         definitions.describe_error("x")  # type: ignore[arg-type]
+
+
+def test_checkout_build_hash_is_the_head_commit(tmp_path):
+    import shutil
+    import subprocess
+
+    assert checkout_build_hash(tmp_path) is None          # not a checkout
+    if shutil.which("git") is None:
+        pytest.skip("git is not installed")
+    git = ["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@example.org"]
+    subprocess.run(git + ["init", "-q", "-b", "main"], check=True)
+    (tmp_path / "f").write_text("x")
+    subprocess.run(git + ["add", "f"], check=True)
+    subprocess.run(git + ["commit", "-q", "-m", "c"], check=True)
+    head = (tmp_path / ".git" / "refs" / "heads" / "main").read_text().strip()
+    assert checkout_build_hash(tmp_path) == int(head[:16], 16)
 
 
 def test_a_damaged_frame_does_not_poison_the_frames_after_it():

@@ -6,7 +6,6 @@ accepted trajectory must have the host's CRC; a damaged one must never be READY.
 from __future__ import annotations
 
 import random
-import subprocess
 import zlib
 from pathlib import Path
 
@@ -238,18 +237,9 @@ def test_host_upload_refuses_bad_arguments():
         HostUpload(1, recs[:1] + [dict(recs[1], x_um=1 << 40)])
 
 
-def _git_head64() -> int | None:
-    try:
-        out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True,
-                             text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return None
-    return int(out[:16], 16)
-
-
 @pytest.mark.parametrize("transport", ["mavlink", "can"])
 def test_identity_across_languages(robot, transport):
-    from mecanum.link.identity import check_identity
+    from mecanum.link.identity import check_identity, checkout_build_hash
     from mecanum.link.errors import ProtocolMismatchError
     cmd = {"command": 9, "traj_id": 0}  # MEC_CMD_IDENTIFY
     if transport == "mavlink":
@@ -266,7 +256,7 @@ def test_identity_across_languages(robot, transport):
     import tomllib
     version = tomllib.loads((ROOT / "host" / "pyproject.toml").read_text())["project"]["version"]
     assert check_identity(ident) == version
-    head = _git_head64()
+    head = checkout_build_hash(ROOT)
     if head is not None:
         assert build["build_hash"] == head
     with pytest.raises(ProtocolMismatchError):

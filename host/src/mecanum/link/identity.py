@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import subprocess
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from . import definitions
 from .errors import DecodeError, ProtocolMismatchError
 
-__all__ = ["check_identity", "PROTOCOL_HASH_ERROR"]
+__all__ = ["check_identity", "checkout_build_hash", "PROTOCOL_HASH_ERROR"]
 
 PROTOCOL_HASH_ERROR = 708  # MEC_ERROR_PROTO_HASH
 
@@ -33,3 +35,16 @@ def check_identity(identity: Mapping[str, Any], host_hash32: int | None = None) 
             code=PROTOCOL_HASH_ERROR,
         )
     return version
+
+
+def checkout_build_hash(root: str | Path) -> int | None:
+    """The build hash that firmware built from the git checkout at ``root`` carries
+    (MEC_BUILD_ID.build_hash, the image header's build_hash): the first 64 bits of its HEAD
+    commit. None when ``root`` is not a git checkout or git is not installed (such a build
+    carries 0)."""
+    try:
+        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return int(out[:16], 16)
