@@ -50,6 +50,13 @@ def test_bad_arguments_are_refused():
     with SitlProcess(speedup=1.0) as first:
         with pytest.raises(SitlError, match="cannot listen"):
             SitlProcess(tcp_port=first.tcp_port).start()
+    # a port SitlProcess chose itself, taken by another process before the start: another one
+    s = SitlProcess(speedup=1.0)
+    chosen = s.tcp_port
+    with SitlProcess(tcp_port=chosen, speedup=1.0):
+        with s:
+            assert s.tcp_port != chosen and s.address == f"tcp:127.0.0.1:{s.tcp_port}"
+            assert s.proc is not None and s.proc.poll() is None
     # the program's own refusals: exit status 2 and a line naming the option
     import subprocess
 

@@ -79,7 +79,8 @@ def profile_args(profile: str | os.PathLike | None = None, params: dict[str, int
 
 def find_free_port(host: str = "127.0.0.1") -> int:
     """A TCP port nobody listens on now (the kernel's choice; another process may take it
-    before it is used, which ``SitlProcess.start`` reports as a start failure)."""
+    before it is used: ``SitlProcess.start`` then chooses another, up to
+    ``SitlProcess.PORT_ATTEMPTS`` times, for a port it chose itself)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind((host, 0))
         return int(s.getsockname()[1])
@@ -116,7 +117,8 @@ class SitlProcess:
     """One SITL process. Use as a context manager, or call start() and stop().
 
     Args:
-        tcp_port: TCP port to listen on (default: a free one).
+        tcp_port: TCP port to listen on (default: a free one, chosen again at start if another
+            process took it meanwhile; a port given here that is taken is a start failure).
         udp_port: UDP port (default: none).
         speedup: simulated seconds per wall second (1: real time); ``lockstep=True`` runs as fast
             as possible instead.
@@ -138,6 +140,9 @@ class SitlProcess:
                  params: dict[str, int] | None = None, flash: str | os.PathLike | None = None,
                  faults: list[str] | None = None, inject: bool = False) -> None:
         self.tcp_port = _check_port("tcp_port", tcp_port) if tcp_port is not None else find_free_port()
+        # A port of our own choosing can be taken by another process before SITL binds it;
+        # start() then tries another one.
+        self._port_chosen = tcp_port is None
         self.udp_port = _check_port("udp_port", udp_port) if udp_port is not None else None
         if isinstance(speedup, bool) or not isinstance(speedup, (int, float)) or not 0 < speedup <= 1e6:
             raise SitlError(f"speedup must be a number in (0, 1e6], got {speedup!r}")
@@ -177,9 +182,25 @@ class SitlProcess:
         """The pymavlink connection string of the TCP link."""
         return f"tcp:127.0.0.1:{self.tcp_port}"
 
+    #: starts tried with a freshly chosen port when the chosen one was taken meanwhile
+    PORT_ATTEMPTS = 3
+
     def start(self, timeout_s: float = 5.0) -> SitlProcess:
+        """Starts the process and returns once it listens; SitlError saying why otherwise."""
         if not self.binary.is_file():
             raise SitlError(f"no SITL program at {self.binary}: build it with 'make sitl-bin'")
+        for attempt in range(1, self.PORT_ATTEMPTS + 1):
+            try:
+                return self._start_once(timeout_s)
+            except SitlError:
+                taken = "cannot listen on tcp:" in self.output
+                if not (self._port_chosen and taken) or attempt == self.PORT_ATTEMPTS:
+                    raise
+                self.tcp_port = find_free_port()
+                self.args[self.args.index("--tcp") + 1] = str(self.tcp_port)
+        raise AssertionError("unreachable")
+
+    def _start_once(self, timeout_s: float) -> SitlProcess:
         self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         # The banner comes only after the sockets are bound: a port taken by another process
         # must not pass for this one listening.
