@@ -8,7 +8,8 @@
 #               tests/fuzz/crashes/<target>/ replayed; fails on any crash or sanitizer report.
 #               Part of `make test`. Nothing is written into the repository.
 #   fuzz-long   each target for FUZZ_LONG_RUNS runs (FUZZ_LONG_JOBS targets in parallel; optional
-#               FUZZ_LONG_MAX_S time cap per target, 0 = none), then fuzz-report. Work corpora,
+#               FUZZ_LONG_MAX_S time cap per target, 0 = none; FUZZ_LONG_FORK=N: one target's run
+#               in N processes, libFuzzer's fork mode), then fuzz-report. Work corpora,
 #               artifacts and each run's provenance.json in build/fuzz/long/<target>/.
 #   fuzz-long-<target>  one target alone; first records what it fuzzes (fuzz_provenance.py: the
 #               sha256 of the binary, of the translation units it is compiled from, the commit).
@@ -32,6 +33,11 @@ FUZZ_SHORT_S    ?= 5
 FUZZ_LONG_RUNS  ?= 10000000
 FUZZ_LONG_JOBS  ?= 2
 FUZZ_LONG_MAX_S ?= 0
+# libFuzzer's fork mode for one long run: N worker processes share its corpus and its
+# FUZZ_LONG_RUNS executions (0: one process)
+FUZZ_LONG_FORK  ?= 0
+FUZZ_LONG_FORK_FLAG = $(if $(filter-out 0,$(FUZZ_LONG_FORK)),-fork=$(FUZZ_LONG_FORK))
+FUZZ_LONG_FORK_NOTE = $(if $(filter-out 0,$(FUZZ_LONG_FORK)), FUZZ_LONG_FORK=$(FUZZ_LONG_FORK))
 
 # Comparison tracing (-fsanitize-coverage=trace-cmp, part of -fsanitize=fuzzer) feeds the
 # operands of every comparison to the fuzzer, which helps it past checks of input values. In the
@@ -127,9 +133,9 @@ fuzz-long-$(1): $(FUZZ_OUT)/fuzz_$(1) fuzz-sources-$(1)
 	@rm -rf $(FUZZ_OUT)/long/$(1) && mkdir -p $(FUZZ_OUT)/long/$(1)/work
 	@$(PY) $(FUZZ_DIR)/fuzz_provenance.py record --root $(ROOT) --sources $(FUZZ_OUT)/sources/$(1).json \
 	  --binary $(FUZZ_OUT)/fuzz_$(1) --runs $(FUZZ_LONG_RUNS) --out $(FUZZ_OUT)/long/$(1)/provenance.json \
-	  --command "make fuzz-long-$(1) FUZZ_LONG_RUNS=$(FUZZ_LONG_RUNS) FUZZ_LONG_MAX_S=$(FUZZ_LONG_MAX_S)"
+	  --command "make fuzz-long-$(1) FUZZ_LONG_RUNS=$(FUZZ_LONG_RUNS) FUZZ_LONG_MAX_S=$(FUZZ_LONG_MAX_S)$(FUZZ_LONG_FORK_NOTE)"
 	@echo "== fuzz-long $(1): $(FUZZ_LONG_RUNS) runs (provenance in $(FUZZ_OUT)/long/$(1)/provenance.json)"
-	-nice $(FUZZ_OUT)/fuzz_$(1) -runs=$(FUZZ_LONG_RUNS) -max_total_time=$(FUZZ_LONG_MAX_S) -timeout=10 \
+	-nice $(FUZZ_OUT)/fuzz_$(1) $(FUZZ_LONG_FORK_FLAG) -runs=$(FUZZ_LONG_RUNS) -max_total_time=$(FUZZ_LONG_MAX_S) -timeout=10 \
 	  -print_final_stats=1 -artifact_prefix=$(FUZZ_OUT)/long/$(1)/ \
 	  $(FUZZ_OUT)/long/$(1)/work $(FUZZ_DIR)/corpus/$(1) > $(FUZZ_OUT)/long/$(1)/run.log 2>&1
 endef

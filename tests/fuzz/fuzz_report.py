@@ -20,6 +20,10 @@ import sys
 from pathlib import Path
 
 STATUS = re.compile(r"^#(\d+)\s")
+# libFuzzer's fork mode (-fork=N): the parent's status lines, its end after -runs, its exit
+FORK_STATUS = re.compile(r"^#(\d+): cov:")
+FORK_DONE = re.compile(r"^INFO: fuzzed for (\d+) iterations, wrapping up soon")
+FORK_EXIT = re.compile(r"^INFO: exiting: (\d+) time: (\d+)s")
 FINAL = re.compile(r"^stat::number_of_executed_units:\s*(\d+)")
 RATE = re.compile(r"^stat::average_exec_per_sec:\s*(\d+)")
 ARTIFACTS = ("crash-", "leak-", "timeout-", "oom-")
@@ -35,14 +39,24 @@ def summarise(d: Path) -> tuple[int, int, bool]:
         raise ReportError(f"no fuzz log {log}: run the long run first")
     text = log.read_text(errors="replace")
     execs, final = 0, False
+    fork_done = None
     for line in text.splitlines():
         m = FINAL.match(line)
         if m:
             execs, final = int(m.group(1)), True
             continue
-        m = STATUS.match(line)
+        m = STATUS.match(line) or FORK_STATUS.match(line)
         if m and not final:
             execs = max(execs, int(m.group(1)))
+            continue
+        m = FORK_DONE.match(line)
+        if m:
+            fork_done = int(m.group(1))
+        m = FORK_EXIT.match(line)
+        if m and fork_done is not None and m.group(1) == "0":
+            # a fork-mode run prints no final statistics of its own (the lines of that form in
+            # its log are an inner process's): its end is the parent's count and clean exit
+            execs, final = fork_done, True
     # a run stopped by a signal prints its final statistics too
     if "libFuzzer: run interrupted" in text:
         final = False
@@ -54,7 +68,15 @@ def summarise(d: Path) -> tuple[int, int, bool]:
 
 def exec_rate(d: Path) -> int | None:
     """libFuzzer's average executions per second over the run (None when it printed none, or 0
-    for a run shorter than a second)."""
+    for a run shorter than a second); for a fork-mode run, its executions over its time."""
+    fork_done = None
+    for line in (d / "run.log").read_text(errors="replace").splitlines():
+        m = FORK_DONE.match(line)
+        if m:
+            fork_done = int(m.group(1))
+        m = FORK_EXIT.match(line)
+        if m and fork_done is not None:
+            return (fork_done // int(m.group(2)) if int(m.group(2)) > 0 else 0) or None
     for line in (d / "run.log").read_text(errors="replace").splitlines():
         m = RATE.match(line)
         if m:

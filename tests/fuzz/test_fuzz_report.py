@@ -165,3 +165,44 @@ def test_report_names_a_target_without_a_run(tmp_path: Path, capsys):
     assert fig["value"] == "no: not run" and fig["command"] == "x (target t)"
     with pytest.raises(report.ReportError, match="no fuzz log"):
         report.summarise(tmp_path / "t")
+
+
+CLANG = shutil.which("clang")
+TOY = """#include <stddef.h>
+#include <stdint.h>
+int LLVMFuzzerTestOneInput(const uint8_t *d, size_t n)
+{
+    if (CRASH && n > 0 && d[0] == 'F') { volatile int *p = 0; *p = 1; }
+    return 0;
+}
+"""
+
+
+def _fork_run(tmp_path: Path, d: Path, crash: int, runs: int) -> None:
+    """A real libFuzzer run in fork mode (two workers) of a toy target, as fuzz.mk starts one."""
+    import subprocess
+
+    src = tmp_path / f"toy{crash}.c"
+    src.write_text(TOY)
+    exe = tmp_path / f"toy{crash}"
+    subprocess.run([CLANG, f"-DCRASH={crash}", "-g", "-fsanitize=fuzzer,address", str(src), "-o", str(exe)],
+                   check=True)
+    (d / "work").mkdir(parents=True)
+    with open(d / "run.log", "w") as log:
+        subprocess.run([str(exe), "-fork=2", f"-runs={runs}", "-print_final_stats=1", f"-artifact_prefix={d}/",
+                        str(d / "work")], stdout=log, stderr=subprocess.STDOUT, timeout=120)
+
+
+@pytest.mark.skipif(CLANG is None, reason="needs clang with libFuzzer")
+def test_fork_mode_runs_are_read_from_the_parent(tmp_path: Path):
+    runs = tmp_path / "long"
+    _fork_run(tmp_path, runs / "fork", 0, 3000)
+    execs, findings, final = report.summarise(runs / "fork")
+    assert final and findings == 0 and execs >= 3000
+    text = (runs / "fork" / "run.log").read_text()
+    assert f"INFO: fuzzed for {execs} iterations, wrapping up soon" in text
+    rate = report.exec_rate(runs / "fork")
+    assert rate is None or rate > 0
+    _fork_run(tmp_path, runs / "crash", 1, 1_000_000)
+    execs, findings, final = report.summarise(runs / "crash")
+    assert findings >= 1 and execs < 1_000_000
