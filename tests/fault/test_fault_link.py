@@ -251,7 +251,13 @@ def test_link_cut_during_an_upload_runs_nothing(sitl):
                 c.send(name, fields)
             got_ack = False
             while not host.done:
-                r = c.recv(["MEC_TRAJ_ACK", "MEC_TRAJ_RESULT"], 0.3)
+                try:
+                    r = c.recv(["MEC_TRAJ_ACK", "MEC_TRAJ_RESULT"], 0.3)
+                except ConnectionResetError:
+                    # after the cut: the proxy closed the host's socket with frames of the host
+                    # still unread, which resets it; to the host that is silence
+                    assert got_ack, f"reset before the cut; proxy: {proxy.events}"
+                    r = None
                 if r is not None and r[0] == "MEC_TRAJ_ACK" and not got_ack:
                     got_ack = True
                     proxy.cut()        # the link goes after the first acknowledgement
