@@ -67,6 +67,7 @@ void mec_alloc_ff_voltages(const mec_geom_t *geom, const mec_body_vel_t *nu, con
     x[3] = nhx;
     x[4] = nhy;
     x[5] = nw2;
+    MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; ++i) {
         /* every term in Q40 V: Q20 * Q20, Q26 * Q14, Q24 * Q16. Bounds (mec_geom_compute):
          * |V_a|, |V_q[:, 0:2]| < 2^28 and |V_q[:, 2]| < 2^30 give five terms below 2^59 and one

@@ -207,6 +207,7 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
             int32_t torque_q20[MEC_WHEELS];
             mec_alloc_torques(g, &nu, &acc, torque_q20);
             mec_alloc_voltages(g, torque_q20, out->rate_ref_q16, out->volt_ff_q16);
+            MEC_CTL_UNROLL_WHEELS
             for (i = 0; i < MEC_WHEELS; ++i) {
                 /* as mec_alloc_ff_voltages: within +-2^29 (8192 V) */
                 out->volt_ff_q16[i] = mec_ctl_clamp_bits(out->volt_ff_q16[i], 29u);
@@ -214,6 +215,7 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         }
     } else {
         ctl->ref_hold = ctl->odom.pose;
+        MEC_CTL_UNROLL_WHEELS
         for (i = 0; i < MEC_WHEELS; ++i) {
             out->rate_ref_q16[i] = 0;
             out->volt_ff_q16[i] = 0;
@@ -233,6 +235,7 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
          * 32-bit product is exact and inside the clamp, so neither can act (the same bits as
          * the general loop below); the sign extension is (u ^ 2^15) - 2^15 on the low half */
         const int32_t rpc = g->rate_per_count_q16;
+        MEC_CTL_UNROLL_WHEELS
         for (i = 0; i < MEC_WHEELS; ++i) {
             const int32_t d = (int32_t)(((in->enc_counts[i] - ctl->odom.last_counts[i]) & 0xFFFFu) ^ 0x8000u) - 32768;
             const int32_t r = d * rpc;
@@ -243,6 +246,7 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
             }
         }
     } else if (ctl->odom.counter_bits == 16u) {
+        MEC_CTL_UNROLL_WHEELS
         for (i = 0; i < MEC_WHEELS; ++i) {
             const int32_t d = mec_s32_from_u16((uint16_t)((in->enc_counts[i] - ctl->odom.last_counts[i]) & 0xFFFFu));
             const int32_t r = mec_ctl_clamp_bits(mec_ctl_sat32(mec_ctl_mul64(d, g->rate_per_count_q16)), 30u);
@@ -253,6 +257,7 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
             }
         }
     } else {
+        MEC_CTL_UNROLL_WHEELS
         for (i = 0; i < MEC_WHEELS; ++i) {
             const int32_t d = mec_s32_from_u32(in->enc_counts[i] - ctl->odom.last_counts[i]);
             const int32_t r = mec_ctl_clamp_bits(mec_ctl_sat32(mec_ctl_mul64(d, g->rate_per_count_q16)), 30u);
@@ -287,6 +292,7 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
     }
 
     if ((ctl->mode != MEC_CTL_RUN) || (st != MEC_OK)) {
+        MEC_CTL_UNROLL_WHEELS
         for (i = 0; i < MEC_WHEELS; ++i) {
             out->volt_q16[i] = 0;
         }
@@ -310,6 +316,7 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
          * the measured ones), kp e and the feedforward to +-2^29 (8192 V: both feedforward
          * paths clamp to it), the integrator to the supply limit (<= 100 V, below 2^31 in Q24) */
         if (fast) {
+            MEC_CTL_UNROLL_WHEELS
             for (i = 0; i < MEC_WHEELS; ++i) {
                 const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
                 const int32_t p = mec_ctl_mulr(g->kp_q24, e, 24u);
@@ -319,6 +326,7 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
                 over |= ((uint32_t)u + supply > 2u * supply) ? 1u : 0u;
             }
         } else {
+            MEC_CTL_UNROLL_WHEELS
             for (i = 0; i < MEC_WHEELS; ++i) {
                 const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
                 const int32_t p = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->kp_q24, e), 24u), 29u);
@@ -336,6 +344,7 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         sat = 0u;
         if (over != 0u) {
             /* the unsaturated commands, for the winding test of step 8 */
+            MEC_CTL_UNROLL_WHEELS
             for (i = 0; i < MEC_WHEELS; ++i) {
                 unsat[i] = out->volt_q16[i];
             }
@@ -350,11 +359,13 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
             const int32_t lim = g->supply_q16 * 256; /* supply <= 100 V: fits */
             if ((sat == 0u) && fast) {
                 /* the common tick: nothing saturated, so nothing winds */
+                MEC_CTL_UNROLL_WHEELS
                 for (i = 0; i < MEC_WHEELS; ++i) {
                     const int32_t v = ctl->integ_q24[i] + mec_ctl_mulr(g->ki_dt_q30, err[i], 22u);
                     ctl->integ_q24[i] = (v > lim) ? lim : (v < -lim) ? -lim : v;
                 }
             } else {
+                MEC_CTL_UNROLL_WHEELS
                 for (i = 0; i < MEC_WHEELS; ++i) {
                     /* unsat is set whenever sat != 0 */
                     const int winding = (sat != 0u) && (((err[i] > 0) && (unsat[i] > 0)) || ((err[i] < 0) && (unsat[i] < 0)));

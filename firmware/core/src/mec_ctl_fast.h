@@ -23,6 +23,16 @@
 
 #include "mecanum/mec_fix.h"
 
+/* Before a loop over the four wheels on the per-tick path: unrolled completely, so that the
+ * loop counter, the branch and the pointer increments go and the wheels' values stay in
+ * registers (gcc at -O2 keeps a four-pass loop when the body is long). Other compilers ignore
+ * it, or unroll on their own. */
+#if defined(__GNUC__)
+#define MEC_CTL_UNROLL_WHEELS _Pragma("GCC unroll 4")
+#else
+#define MEC_CTL_UNROLL_WHEELS
+#endif
+
 /* floor(x / 2^16): mec_asr_s32(x, 16), one ASRS on ARMv6-M, where gcc keeps the portable
  * form's branch */
 static inline int32_t mec_ctl_asr16(int32_t x)

@@ -18,6 +18,7 @@ void mec_kin_inverse(const mec_geom_t *geom, const mec_body_vel_t *nu, int32_t r
 #if MEC_FIX_MUL_16X16
     const int32_t x[MEC_DOF] = {vx, vy, w};
 #endif
+    MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; ++i) {
         /* Q20 * Q24 = Q44 -> Q16 */
 #if MEC_FIX_MUL_16X16

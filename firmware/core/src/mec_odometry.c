@@ -234,6 +234,7 @@ static inline void mec_odom_dot(const mec_odom_gain_row_t *row, const int32_t d[
         int32_t l1 = 0;
         int32_t l0 = 0;
         size_t i;
+        MEC_CTL_UNROLL_WHEELS
         for (i = 0; i < MEC_WHEELS; i++) {
             const int32_t di = d[i];
             h1 += di * mec_asr_s32(row->hi[i], 16u);
@@ -305,6 +306,7 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
         return MEC_ERR_NULL;
     }
     if (odom->counter_bits == 16u) {
+        MEC_CTL_UNROLL_WHEELS
         for (i = 0; i < MEC_WHEELS; i++) {
             /* a 16-bit delta is within +-2^15, always below the limit; the sign extension of
              * the low half as (u ^ 2^15) - 2^15, which gcc makes one SXTH */
@@ -316,6 +318,7 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
             odom->last_counts[i] = counts[i];
         }
     } else {
+        MEC_CTL_UNROLL_WHEELS
         for (i = 0; i < MEC_WHEELS; i++) {
             /* |d| <= limit  <=>  d + limit in [0, 2 limit], one unsigned compare */
             const uint32_t diff = counts[i] - odom->last_counts[i];
@@ -330,6 +333,7 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
         odom->fault_count++;
         return MEC_ERR_ODOM_DELTA;
     }
+    MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; i++) {
         /* |d| < 2^13 for all wheels (see mec_odom_dot) */
         if ((uint32_t)d[i] + 8191u > 16382u) {
@@ -388,6 +392,7 @@ mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
     odom->step_body_q32_m[0] = vx_q32;
     odom->step_body_q32_m[1] = vy_q32;
     odom->step_turn_q64 = dturn;
+    MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; i++) {
         odom->step_delta[i] = d[i];
     }
