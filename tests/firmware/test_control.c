@@ -869,6 +869,7 @@ static void test_pi_law(void **state)
         uint32_t counts[4];
         int checked = 0;
         int limited = 0;
+        int held = 0;
         int k, i;
         const int n = make_traj(&start, segs, 1.0, 1.0);
         robot_kit(&p);
@@ -908,6 +909,7 @@ static void test_pi_law(void **state)
                 if (sat == 0u) assert_true(out.volt_q16[i] == unsat[i]);
                 if ((sat != 0u) && (((e[i] > 0) && (unsat[i] > 0)) || ((e[i] < 0) && (unsat[i] < 0)))) {
                     assert_int_equal(ctl.integ_q24[i], integ0[i]);
+                    held++;
                 } else {
                     integ = integ0[i] + ref_round(ki * e[i], 22, -(1 << 28), (1 << 28) - 1);
                     integ = (integ > lim) ? lim : (integ < -lim) ? -lim : integ;
@@ -917,8 +919,12 @@ static void test_pi_law(void **state)
             checked++;
         }
         assert_true(checked > 500);
-        print_message("pi law: kp_q24 %ld ki_dt_q30 %ld, %d ticks checked\n", (long)ctl.geom.kp_q24, (long)ctl.geom.ki_dt_q30, checked);
+        print_message("pi law: kp_q24 %ld ki_dt_q30 %ld (pi_fast %d), %d ticks checked, %d integrators held\n",
+                      (long)ctl.geom.kp_q24, (long)ctl.geom.ki_dt_q30, (int)ctl.geom.pi_fast, checked, held);
         if (gi == 4) assert_true(limited);
+        /* every gain pair saturates some ticks, so both PI forms (pi_fast 1 and 0) are seen
+         * holding integrators, not only stepping them */
+        assert_true(held > 0);
     }
 }
 

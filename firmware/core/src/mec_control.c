@@ -157,6 +157,131 @@ static inline void rot_minus_small(int32_t c, int32_t s, int32_t x, int32_t y, i
 #endif
 }
 
+/*
+ * Steps 6-8 of the tick, PI, saturation and conditional integration, in two forms chosen once
+ * by mec_geom_compute (pi_fast). Every term is limited so that the 32-bit sums cannot
+ * overflow: the error to +-2^31 (both rates within +-2^30: mec_kin_inverse clamps the reference
+ * rates, step 5 the measured ones), kp e and the feedforward to +-2^29 (8192 V: both
+ * feedforward paths clamp to it), the integrator to the supply limit (<= 100 V, below 2^31 in
+ * Q24; one step <= 16 V). |U_i| > supply is tested as U_i + supply outside [0, 2 supply]
+ * (0 < supply <= 100 V and |U_i| < 2^31 - 2^23: no wrap).
+ */
+
+/* Step 7: the saturation, called only when some |U_i| is above the supply (max |U_i| <= limit
+ * would change nothing and return 0; mec_geom_compute makes the limit positive). The three
+ * terms of U_i are below 2^29, 2^23 and 2^29 in magnitude, so |U_i| < 2^31 and its negation
+ * cannot overflow. unsat receives the commands before it, for the winding test. */
+static uint32_t saturate(mec_ctl_t *ctl, mec_ctl_output_t *out, int32_t unsat[MEC_WHEELS])
+{
+    uint32_t sat;
+    int i;
+    MEC_CTL_UNROLL_WHEELS
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        unsat[i] = out->volt_q16[i];
+    }
+    sat = mec_alloc_saturate(&ctl->geom, out->volt_q16, ctl->geom.supply_q16);
+    if (sat != 0u) {
+        ctl->sat_ticks += 1u;
+    }
+    return sat;
+}
+
+/* An integrator winds when its error pushes the saturated command further the same way. */
+static inline int winds(int32_t err, int32_t unsat)
+{
+    return ((err > 0) && (unsat > 0)) || ((err < 0) && (unsat < 0));
+}
+
+static inline int32_t clamp_integ(int32_t v, int32_t lim)
+{
+    return (v > lim) ? lim : (v < -lim) ? -lim : v;
+}
+
+/*
+ * Gains below MEC_GEOM_PI_FAST_* make the per-term limits of the general path unreachable
+ * (|e| < 2^31: |kp e| / 2^24 < 2^29 - 2^7 and |ki_dt e| / 2^22 < 2^28 - 2^8), so this form drops
+ * them and gives the same bits. One pass per wheel computes the command and steps the
+ * integrator; a saturated tick then puts back the integrators that would wind, which is the
+ * conditional integration of pi_general.
+ */
+static inline uint32_t pi_fast(mec_ctl_t *ctl, mec_ctl_output_t *out)
+{
+    const mec_geom_t *g = &ctl->geom;
+    const uint32_t supply = (uint32_t)g->supply_q16;
+    const int32_t lim = g->supply_q16 * 256; /* supply <= 100 V: fits */
+    /* round(kp e / 2^24) = round((kp 2^8) e / 2^32) and round(ki_dt e / 2^22) =
+     * round((ki_dt 2^10) e / 2^32): the high word of one rounded product (SMMULR on
+     * Cortex-M4); kp_q24 < 2^22 and ki_dt_q30 < 2^19 here, so both scaled gains fit */
+    const int32_t kp_q32 = g->kp_q24 * 256;
+    const int32_t ki_dt_q40 = g->ki_dt_q30 * 1024;
+    int32_t held[MEC_WHEELS];
+    int32_t unsat[MEC_WHEELS];
+    uint32_t over = 0u;
+    uint32_t flags;
+    int i;
+    MEC_CTL_UNROLL_WHEELS
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
+        const int32_t integ = ctl->integ_q24[i];
+        const int32_t u =
+            mec_ctl_mulr(kp_q32, e, 32u) + mec_ctl_rshr_s32_inside(integ, 8u) + out->volt_ff_q16[i];
+        out->volt_q16[i] = u;
+        over |= ((uint32_t)u + supply > 2u * supply) ? 1u : 0u;
+        held[i] = integ;
+        ctl->integ_q24[i] = clamp_integ(integ + mec_ctl_mulr(ki_dt_q40, e, 32u), lim);
+    }
+    if (over == 0u) {
+        return 0u;
+    }
+    flags = saturate(ctl, out, unsat);
+    if (flags != 0u) {
+        MEC_CTL_UNROLL_WHEELS
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            if (winds(out->rate_ref_q16[i] - out->rate_meas_q16[i], unsat[i])) {
+                ctl->integ_q24[i] = held[i];
+                flags |= MEC_CTL_FLAG_INTEG_HELD;
+            }
+        }
+    }
+    return flags;
+}
+
+/* Any gains mec_geom_compute accepts: every product saturated and clamped. */
+static uint32_t pi_general(mec_ctl_t *ctl, mec_ctl_output_t *out)
+{
+    const mec_geom_t *g = &ctl->geom;
+    const uint32_t supply = (uint32_t)g->supply_q16;
+    const int32_t lim = g->supply_q16 * 256;
+    int32_t err[MEC_WHEELS];
+    int32_t unsat[MEC_WHEELS];
+    uint32_t over = 0u;
+    uint32_t flags = 0u;
+    uint32_t sat = 0u;
+    int i;
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
+        const int32_t p = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->kp_q24, e), 24u), 29u);
+        const int32_t u = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + out->volt_ff_q16[i];
+        err[i] = e;
+        out->volt_q16[i] = u;
+        over |= ((uint32_t)u + supply > 2u * supply) ? 1u : 0u;
+    }
+    if (over != 0u) {
+        sat = saturate(ctl, out, unsat);
+        flags = sat;
+    }
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        /* unsat is set whenever sat != 0 */
+        if ((sat != 0u) && winds(err[i], unsat[i])) {
+            flags |= MEC_CTL_FLAG_INTEG_HELD;
+        } else {
+            const int32_t inc = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->ki_dt_q30, err[i]), 22u), 28u);
+            ctl->integ_q24[i] = clamp_integ(ctl->integ_q24[i] + inc, lim);
+        }
+    }
+    return flags;
+}
+
 mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl_output_t *out)
 {
     const mec_geom_t *g;
@@ -165,8 +290,6 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
     uint32_t plim;
     uint32_t plim2;
     uint32_t bad = 0u;
-    int32_t err[MEC_WHEELS];
-    int32_t unsat[MEC_WHEELS];
     int i;
 
     if ((ctl == NULL) || (in == NULL) || (out == NULL)) {
@@ -300,87 +423,10 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
             flags |= MEC_CTL_FLAG_ODOM_FAULT;
             ctl->odom_faults += 1u;
         }
+    } else if (g->pi_fast) {
+        flags |= pi_fast(ctl, out);
     } else {
-        uint32_t sat;
-        /* |U_i| > supply  <=>  U_i + supply outside [0, 2 supply] (0 < supply <= 100 V and
-         * |U_i| < 2^31 - 2^23: no wrap) */
-        const uint32_t supply = (uint32_t)g->supply_q16;
-        uint32_t over = 0u;
-        /* Gains below MEC_GEOM_PI_FAST_* make the per-term limits of the general path
-         * unreachable (|e| < 2^31: |kp e| / 2^24 < 2^29 - 2^7 and |ki_dt e| / 2^22 < 2^28 - 2^8),
-         * so the fast path drops them and gives the same bits; mec_geom_compute accepts larger
-         * gains, which take the general path. Decided once, by mec_geom_compute. */
-        const int fast = g->pi_fast;
-        /* 6: PI. Every term is limited so that the 32-bit sums cannot overflow: the error to
-         * +-2^31 (both rates within +-2^30: mec_kin_inverse clamps the reference rates, step 5
-         * the measured ones), kp e and the feedforward to +-2^29 (8192 V: both feedforward
-         * paths clamp to it), the integrator to the supply limit (<= 100 V, below 2^31 in Q24) */
-        if (fast) {
-            MEC_CTL_UNROLL_WHEELS
-            for (i = 0; i < MEC_WHEELS; ++i) {
-                const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
-                const int32_t p = mec_ctl_mulr(g->kp_q24, e, 24u);
-                err[i] = e;
-                const int32_t u = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + out->volt_ff_q16[i];
-                out->volt_q16[i] = u;
-                over |= ((uint32_t)u + supply > 2u * supply) ? 1u : 0u;
-            }
-        } else {
-            MEC_CTL_UNROLL_WHEELS
-            for (i = 0; i < MEC_WHEELS; ++i) {
-                const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
-                const int32_t p = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->kp_q24, e), 24u), 29u);
-                err[i] = e;
-                const int32_t u = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + out->volt_ff_q16[i];
-                out->volt_q16[i] = u;
-                over |= ((uint32_t)u + supply > 2u * supply) ? 1u : 0u;
-            }
-        }
-        /* 7: saturation */
-        /* The three terms are below 2^29, 2^23 and 2^29 in magnitude, so |unsat| < 2^31 and
-         * the negation cannot overflow. max |U_i| <= limit means the saturation would
-         * change nothing and return 0, so it is called only above the limit (which
-         * mec_geom_compute makes positive). */
-        sat = 0u;
-        if (over != 0u) {
-            /* the unsaturated commands, for the winding test of step 8 */
-            MEC_CTL_UNROLL_WHEELS
-            for (i = 0; i < MEC_WHEELS; ++i) {
-                unsat[i] = out->volt_q16[i];
-            }
-            sat = mec_alloc_saturate(g, out->volt_q16, g->supply_q16);
-        }
-        flags |= sat;
-        if (sat != 0u) {
-            ctl->sat_ticks += 1u;
-        }
-        /* 8: conditional integration; |integrator| <= supply limit, one step <= 16 V */
-        {
-            const int32_t lim = g->supply_q16 * 256; /* supply <= 100 V: fits */
-            if ((sat == 0u) && fast) {
-                /* the common tick: nothing saturated, so nothing winds */
-                MEC_CTL_UNROLL_WHEELS
-                for (i = 0; i < MEC_WHEELS; ++i) {
-                    const int32_t v = ctl->integ_q24[i] + mec_ctl_mulr(g->ki_dt_q30, err[i], 22u);
-                    ctl->integ_q24[i] = (v > lim) ? lim : (v < -lim) ? -lim : v;
-                }
-            } else {
-                MEC_CTL_UNROLL_WHEELS
-                for (i = 0; i < MEC_WHEELS; ++i) {
-                    /* unsat is set whenever sat != 0 */
-                    const int winding = (sat != 0u) && (((err[i] > 0) && (unsat[i] > 0)) || ((err[i] < 0) && (unsat[i] < 0)));
-                    if (winding) {
-                        flags |= MEC_CTL_FLAG_INTEG_HELD;
-                    } else {
-                        const int32_t inc =
-                            fast ? mec_ctl_mulr(g->ki_dt_q30, err[i], 22u)
-                                 : mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->ki_dt_q30, err[i]), 22u), 28u);
-                        const int32_t v = ctl->integ_q24[i] + inc;
-                        ctl->integ_q24[i] = (v > lim) ? lim : (v < -lim) ? -lim : v;
-                    }
-                }
-            }
-        }
+        flags |= pi_general(ctl, out);
     }
 
     ctl->ticks += 1u;

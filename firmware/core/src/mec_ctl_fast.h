@@ -180,6 +180,24 @@ static inline int32_t mec_ctl_rshr_s32(int32_t x, uint32_t n)
     return mec_s32_from_u32(u);
 }
 
+/*
+ * The same value as mec_ctl_rshr_s32 when x + 2^(n-1) < 2^31 (the caller's bound): the
+ * rounding half is added with the offset, which leaves the floor of the sum.
+ */
+static inline int32_t mec_ctl_rshr_s32_inside(int32_t x, uint32_t n)
+{
+#if defined(__GNUC__) && defined(__thumb2__)
+    /* ARMv7-M: the floor of the sum is one ASR (the portable form's constant 2^31 + 2^(n-1)
+     * is no Thumb-2 immediate, so it would cost two additions and a subtraction) */
+    int32_t r;
+    __asm__("asr %0, %1, %2" : "=r"(r) : "r"(x + (int32_t)(1u << (n - 1u))), "I"(n));
+    return r;
+#else
+    const uint32_t u = (((uint32_t)x + 0x80000000u + (1u << (n - 1u))) >> n) - (0x80000000u >> n);
+    return mec_s32_from_u32(u);
+#endif
+}
+
 /* x saturated to int32_t, from the two words (no 64-bit compare). */
 static inline int32_t mec_ctl_sat32(int64_t x)
 {
