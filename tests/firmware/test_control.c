@@ -561,7 +561,7 @@ static void test_snapshot_matches_tick(void **state)
 /*
  * The tick's shortcuts give the bits of the general arithmetic on both sides of their bounds:
  * the world-to-body rotation without saturation (taken when the four world inputs are below
- * 2^30: 64 m/s, 1024 m/s^2) against the saturating 64-bit rotation, through the reference
+ * 2^29: 32 m/s, 512 m/s^2) against the saturating 64-bit rotation, through the reference
  * rates and the feedforward voltages; the measured rates of 16-bit encoders as one 32-bit
  * product (taken when rate_per_count < 2^15) against the saturated, clamped 64-bit product,
  * at the extreme deltas +-2^15 and at cpr on both sides of rate_per_count = 2^15.
@@ -575,11 +575,12 @@ static void test_tick_shortcuts(void **state)
     int fast_ticks = 0, slow_ticks = 0;
     size_t ci, di;
     (void)state;
-    /* The segment check keeps real references far below 2^30 (about 5 m/s and 80 m/s^2 per
+    /* The segment check keeps real references far below 2^29 (about 5 m/s and 80 m/s^2 per
      * axis), so the inputs at and beyond the bound are written into the caller-owned cache of
      * a loaded trajectory: constant x, y velocity and acceleration polynomials (the constant
      * term in the output's own format) and a constant heading. */
-    static const int32_t vals[] = {0, (1 << 30) - 1, -((1 << 30) - 1), 1 << 30, -(1 << 30), INT32_MAX, INT32_MIN, 123456789};
+    enum { B = 1 << 29 }; /* the bound of the shortcut */
+    static const int32_t vals[] = {0, B - 1, -(B - 1), B, -B, 1 << 30, INT32_MAX, INT32_MIN, 123456789};
     static const uint32_t headings[] = {0u, 1u << 29, 3u << 29, 0u - (1u << 29), 0x12345678u};
     mec_traj_coef_t cache[3];
     mec_traj_point_t start;
@@ -603,7 +604,7 @@ static void test_tick_shortcuts(void **state)
                 int32_t s30, c30, rate[4], ff[4], w[4];
                 int i, j;
                 mec_traj_coef_t *c = &cache[ctl.traj.index];
-                for (i = 0; i < 4; ++i) w[i] = (i & 1) ? -((1 << 30) - 1) : (1 << 30) - 1;
+                for (i = 0; i < 4; ++i) w[i] = (i & 1) ? -(B - 1) : B - 1;
                 if (k < 4) w[k] = vals[vi];
                 c->psi0 = headings[hi];
                 for (j = 0; j < 6; ++j) c->pos[2][j] = 0;
@@ -619,8 +620,8 @@ static void test_tick_shortcuts(void **state)
                 for (i = 0; i < 4; ++i) in.enc_counts[i] = ctl.odom.last_counts[i]; /* standing still */
                 assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
                 {
-                    const int slow = (llabs((long long)w[0]) >= (1 << 30)) || (llabs((long long)w[1]) >= (1 << 30)) ||
-                                     (llabs((long long)w[2]) >= (1 << 30)) || (llabs((long long)w[3]) >= (1 << 30));
+                    const int slow = (llabs((long long)w[0]) >= B) || (llabs((long long)w[1]) >= B) ||
+                                     (llabs((long long)w[2]) >= B) || (llabs((long long)w[3]) >= B);
                     slow_ticks += slow;
                     fast_ticks += !slow;
                 }

@@ -133,18 +133,27 @@ static inline void rot_minus(int32_t c, int32_t s, int32_t x, int32_t y, int32_t
 }
 
 /*
- * The same values as rot_minus when |x|, |y| < 2^30 for both vectors (64 m/s in Q24,
- * 1024 m/s^2 in Q20, far beyond any robot but inside the trajectory check's 128 m/s and
- * 2048 m/s^2 per axis): with |c|, |s| <= 2^30, |c x + s y| <= 2^30 (|x| + |y|) <= 2^61 - 2^31,
- * so the rounded quotient is below 2^31 and the saturation cannot act. One test of the four
- * inputs instead of a saturation check per result.
+ * The same values as rot_minus when |x|, |y| < 2^29 for both vectors (32 m/s in Q24,
+ * 512 m/s^2 in Q20, far beyond any robot but inside the trajectory check's 128 m/s and
+ * 2048 m/s^2 per axis): then 4x and 4y fit, round((c x + s y) / 2^30) = round((c 4x + s 4y) /
+ * 2^32) is the high word of one sum with the rounding half (no shift of the 64-bit sum), and
+ * |c 4x + s 4y| <= 2^30 (|4x| + |4y|) < 2^62, so the result is below 2^30 and no saturation can
+ * act. One test of the four inputs instead of a saturation check per result.
  */
 static inline int rot_inputs_small(int32_t a, int32_t b, int32_t c, int32_t d)
 {
-    /* |v| < 2^30  <=>  v + 2^30 in [0, 2^31): bit 31 clear in all four */
-    const uint32_t any = ((uint32_t)a + 0x40000000u) | ((uint32_t)b + 0x40000000u) | ((uint32_t)c + 0x40000000u) |
-                         ((uint32_t)d + 0x40000000u);
-    return (any & 0x80000000u) == 0u;
+    /* |v| < 2^29  <=>  v + 2^29 in [0, 2^30): bits 30 and 31 clear in all four */
+    const uint32_t any = ((uint32_t)a + 0x20000000u) | ((uint32_t)b + 0x20000000u) | ((uint32_t)c + 0x20000000u) |
+                         ((uint32_t)d + 0x20000000u);
+    return (any & 0xC0000000u) == 0u;
+}
+
+/* round((a x + b y) / 2^32), the sum exact in 64 bits (|a x + b y| < 2^63 - 2^31 by the
+ * callers' bounds) */
+static inline int32_t dot2_hi(int32_t a, int32_t x, int32_t b, int32_t y)
+{
+    const uint64_t t = (uint64_t)mec_ctl_mul64(a, x) + (uint64_t)mec_ctl_mul64(b, y) + 0x80000000u;
+    return mec_s32_from_u32((uint32_t)(t >> 32));
 }
 
 static inline void rot_minus_small(int32_t c, int32_t s, int32_t x, int32_t y, int32_t *bx, int32_t *by)
@@ -152,8 +161,11 @@ static inline void rot_minus_small(int32_t c, int32_t s, int32_t x, int32_t y, i
 #if MEC_FIX_MUL_16X16
     rot_minus(c, s, x, y, bx, by);
 #else
-    *bx = mec_ctl_rshr32(mec_ctl_mul64(c, x) + mec_ctl_mul64(s, y), 30u);
-    *by = mec_ctl_rshr32(mec_ctl_mul64(c, y) - mec_ctl_mul64(s, x), 30u);
+    /* |x|, |y| < 2^29 and |s| <= 2^30: the products 4x, 4y and -s fit */
+    const int32_t x4 = x * 4;
+    const int32_t y4 = y * 4;
+    *bx = dot2_hi(c, x4, s, y4);
+    *by = dot2_hi(c, y4, -s, x4);
 #endif
 }
 
