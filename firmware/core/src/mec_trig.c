@@ -170,8 +170,13 @@ void mec_sincos(mec_bangle_t angle, int32_t *sin_q30, int32_t *cos_q30)
     const int32_t c0 = mec_sin_table_q30[1024u - idx];
     /* table entries are non-negative, so halving them is a defined unsigned shift; every product
      * is Q32 * Q30 taken to Q30 by its high word (one SMLAL with the rounding constant) */
-    const int32_t half_s0 = (int32_t)((uint32_t)s0 >> 1);
-    const int32_t half_c0 = (int32_t)((uint32_t)c0 >> 1);
+    int32_t half_s0 = (int32_t)((uint32_t)s0 >> 1);
+    int32_t half_c0 = (int32_t)((uint32_t)c0 >> 1);
+#if defined(__GNUC__) && defined(__thumb2__) && !defined(__ARM_FEATURE_DSP)
+    /* Cortex-M3: hide that the halves are non-negative, or gcc forms their products with
+     * delta as unsigned-by-signed (UMULL, MLA and a sign word) instead of one SMLAL */
+    __asm__("" : "+r"(half_s0), "+r"(half_c0));
+#endif
     const int32_t ts = c0 - mec_ctl_mulr(delta_q32, half_s0, 32u);
     const int32_t tc = s0 + mec_ctl_mulr(delta_q32, half_c0, 32u);
     const int32_t s = s0 + mec_ctl_mulr(delta_q32, ts, 32u);
