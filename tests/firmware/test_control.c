@@ -611,8 +611,8 @@ static void test_tick_shortcuts(void **state)
                 for (i = 0; i < 2; ++i) {
                     for (j = 0; j < 5; ++j) c->vel[i][j] = (j == 0) ? w[i] : 0;
                     for (j = 0; j < 4; ++j) c->acc[i][j] = (j == 0) ? w[2 + i] : 0;
-                    c->vel_frac[i] = 24u;
-                    c->acc_frac[i] = 20u;
+                    c->vel_shr[i] = 0u; /* Q24 */
+                    c->acc_shr[i] = 0u; /* Q20 */
                 }
                 mec_traj_eval(&ctl.traj, &want);
                 assert_int_equal(want.vx_q24_m_s, w[0]);

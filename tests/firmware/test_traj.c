@@ -267,6 +267,396 @@ static void test_end_states_and_seek(void **state)
     assert_int_equal(mec_traj_finished(&b), 1u);
 }
 
+/* ---- the evaluation arithmetic against a plain 64-bit reference -------------------------- */
+
+static uint32_t ref_bit_length(uint32_t v)
+{
+    uint32_t n = 0;
+    while (v != 0u) {
+        ++n;
+        v >>= 1;
+    }
+    return n;
+}
+
+/* tau in Q30 as round(elapsed 2^(30 + b) / T / 2^b), b = bit length of T, clamped below 1:
+ * the closed form with the multiplier rounded once, independent of how the core forms it */
+static uint32_t ref_tau(uint32_t duration_us, uint32_t elapsed_us)
+{
+    const uint32_t b = ref_bit_length(duration_us);
+    const uint64_t mul = (((uint64_t)1 << (30u + b)) + duration_us / 2u) / duration_us;
+    uint64_t tau = ((uint64_t)elapsed_us * mul + ((uint64_t)1 << (b - 1u))) >> b;
+    if (tau >= ((uint64_t)1 << 30)) tau = ((uint64_t)1 << 30) - 1u;
+    return (uint32_t)tau;
+}
+
+/* the high word of e 2^32 + 2^31 + acc v, modulo 2^64 */
+static int32_t ref_step(int32_t e, int32_t acc, int32_t v)
+{
+    const uint64_t t = ((uint64_t)(uint32_t)e << 32) + 0x80000000u + (uint64_t)((int64_t)acc * v);
+    const uint32_t hi = (uint32_t)(t >> 32);
+    return (hi >= 0x80000000u) ? -(int32_t)(0xFFFFFFFFu - hi) - 1 : (int32_t)hi;
+}
+
+static int32_t ref_horner(const int32_t *e, int n, int32_t v)
+{
+    int32_t acc = e[n - 1];
+    int j;
+    for (j = n - 2; j >= 0; --j) acc = ref_step(e[j], acc, v);
+    return acc;
+}
+
+/* round(x / 2^n), ties up, by floor division of x + 2^(n-1) */
+static int32_t ref_round(int32_t x, uint32_t n)
+{
+    const int64_t y = (int64_t)x + ((n > 0u) ? ((int64_t)1 << (n - 1u)) : 0);
+    const int64_t d = (int64_t)1 << n;
+    return (int32_t)((y >= 0) ? y / d : -((-y + d - 1) / d));
+}
+
+/* floor(x / 2^n) */
+static int32_t ref_floor(int32_t x, uint32_t n)
+{
+    const int64_t d = (int64_t)1 << n;
+    return (int32_t)((x >= 0) ? (int64_t)x / d : -((-(int64_t)x + d - 1) / d));
+}
+
+/* an output from its polynomial's value: a floor when the rounding half is in the constant term */
+static int32_t ref_out(const mec_traj_coef_t *c, int32_t x, uint32_t n)
+{
+    return (c->rounded != 0u) ? ref_floor(x, n) : ref_round(x, n);
+}
+
+/* The reference of coefficients c at elapsed_us, from c's fields and the duration alone. */
+static void ref_eval_coef(const mec_traj_coef_t *c, uint32_t duration_us, uint32_t elapsed_us, mec_traj_ref_t *r)
+{
+    const uint32_t tau = (duration_us == 0u) ? 0u : ref_tau(duration_us, elapsed_us);
+    const int32_t v = (int32_t)((int64_t)tau * 4 - 2147483648);
+    memset(r, 0, sizeof *r);
+    r->x_q32_m = c->x0_q32_m + (int64_t)ref_horner(c->pos[0], 6, v) * ((int64_t)1 << c->pos_shl[0]);
+    r->y_q32_m = c->y0_q32_m + (int64_t)ref_horner(c->pos[1], 6, v) * ((int64_t)1 << c->pos_shl[1]);
+    r->psi = c->psi0 + (uint32_t)((uint64_t)(int64_t)ref_horner(c->pos[2], 6, v) << c->pos_shl[2]);
+    r->vx_q24_m_s = ref_out(c, ref_horner(c->vel[0], 5, v), c->vel_shr[0]);
+    r->vy_q24_m_s = ref_out(c, ref_horner(c->vel[1], 5, v), c->vel_shr[1]);
+    r->omega_q24_rad_s = ref_out(c, ref_horner(c->vel[2], 5, v), c->vel_shr[2]);
+    r->ax_q20_m_s2 = ref_out(c, ref_horner(c->acc[0], 4, v), c->acc_shr[0]);
+    r->ay_q20_m_s2 = ref_out(c, ref_horner(c->acc[1], 4, v), c->acc_shr[1]);
+    r->alpha_q20_rad_s2 = ref_out(c, ref_horner(c->acc[2], 4, v), c->acc_shr[2]);
+}
+
+/* the bound under which a folded rounding half gives the unfolded outputs (mec_traj.c):
+ * 2 |e_0 - R| + |e_1| + ... + 2 + 2R <= 2^32 with e_0 - R the unfolded constant term */
+static int ref_poly_fold_fits(const int32_t *e, int len, uint32_t n)
+{
+    const int64_t r = (n > 0u) ? ((int64_t)1 << (n - 1u)) : 0;
+    int64_t b = 2 + 2 * r;
+    int j;
+    for (j = 0; j < len; ++j) {
+        const int64_t x = (j == 0) ? (int64_t)e[0] - r : (int64_t)e[j];
+        b += ((j == 0) ? 2 : 1) * ((x < 0) ? -x : x);
+    }
+    return b <= ((int64_t)1 << 32);
+}
+
+static int ref_fold_fits(const mec_traj_coef_t *c)
+{
+    int a;
+    for (a = 0; a < 3; ++a) {
+        if (!ref_poly_fold_fits(c->vel[a], 5, c->vel_shr[a]) || !ref_poly_fold_fits(c->acc[a], 4, c->acc_shr[a])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static void assert_ref_equal(const mec_traj_ref_t *a, const mec_traj_ref_t *b)
+{
+    assert_int_equal(a->x_q32_m, b->x_q32_m);
+    assert_int_equal(a->y_q32_m, b->y_q32_m);
+    assert_int_equal(a->psi, b->psi);
+    assert_int_equal(a->vx_q24_m_s, b->vx_q24_m_s);
+    assert_int_equal(a->vy_q24_m_s, b->vy_q24_m_s);
+    assert_int_equal(a->omega_q24_rad_s, b->omega_q24_rad_s);
+    assert_int_equal(a->ax_q20_m_s2, b->ax_q20_m_s2);
+    assert_int_equal(a->ay_q20_m_s2, b->ay_q20_m_s2);
+    assert_int_equal(a->alpha_q20_rad_s2, b->alpha_q20_rad_s2);
+}
+
+/* eval_at, eval and eval_motion at elapsed_us of the active segment against the reference */
+static void check_eval_at(mec_traj_t *tr, uint32_t elapsed_us)
+{
+    const mec_traj_coef_t *c = (tr->cache != NULL && tr->index < tr->count) ? &tr->cache[tr->index] : &tr->coef;
+    mec_traj_ref_t got;
+    mec_traj_ref_t want;
+    memset(&got, 0, sizeof got);
+    ref_eval_coef(c, c->duration_us, elapsed_us, &want);
+    assert_int_equal(mec_traj_eval_at(tr, tr->index, elapsed_us, &got), MEC_OK);
+    assert_ref_equal(&got, &want);
+    if ((c->rounded != 0u) && ref_fold_fits(c)) {
+        /* the same outputs as the unfolded constant terms rounded by their shifts */
+        mec_traj_coef_t u = *c;
+        mec_traj_ref_t plain;
+        int a;
+        for (a = 0; a < 3; ++a) {
+            u.vel[a][0] -= (c->vel_shr[a] > 0u) ? (int32_t)(1u << (c->vel_shr[a] - 1u)) : 0;
+            u.acc[a][0] -= (c->acc_shr[a] > 0u) ? (int32_t)(1u << (c->acc_shr[a] - 1u)) : 0;
+        }
+        u.rounded = 0u;
+        ref_eval_coef(&u, c->duration_us, elapsed_us, &plain);
+        assert_ref_equal(&got, &plain);
+    }
+    if ((c->duration_us == 0u) || (elapsed_us < c->duration_us)) {
+        const uint32_t keep = tr->elapsed_us;
+        mec_traj_motion_t m;
+        tr->elapsed_us = elapsed_us;
+        mec_traj_eval(tr, &got);
+        assert_ref_equal(&got, &want);
+        mec_traj_eval_motion(tr, &m);
+        assert_int_equal(m.psi, want.psi);
+        assert_int_equal(m.vx_q24_m_s, want.vx_q24_m_s);
+        assert_int_equal(m.vy_q24_m_s, want.vy_q24_m_s);
+        assert_int_equal(m.omega_q24_rad_s, want.omega_q24_rad_s);
+        assert_int_equal(m.ax_q20_m_s2, want.ax_q20_m_s2);
+        assert_int_equal(m.ay_q20_m_s2, want.ay_q20_m_s2);
+        assert_int_equal(m.alpha_q20_rad_s2, want.alpha_q20_rad_s2);
+        tr->elapsed_us = keep;
+    }
+}
+
+/*
+ * The durations at the edges of the time scaling (the shortest and longest, and both sides of
+ * every power of two that changes the shift), each evaluated at its start, one microsecond in,
+ * the middle, one microsecond before the end and at the end (eval_at only), with the
+ * coefficients the segment check gave and then with extreme ones: sums of magnitudes at the
+ * largest the check allows (2^31 - 7), each with every shift of its range (the extreme
+ * fractional bits), so that every form of the Horner step and of the output rounding runs at
+ * its bounds. The time keeping: the active duration, a step to one microsecond before a
+ * segment's end and one onto it.
+ */
+static void test_eval_edges(void **state)
+{
+    static const uint32_t durations[] = {1000u, 1023u, 1024u, 1025u, 65535u, 65536u, 65537u,
+                                         33554431u, 33554432u, 67108863u, 67108864u, 100000000u};
+    enum { NSEG = sizeof durations / sizeof durations[0] };
+    mec_traj_segment_t segs[NSEG];
+    mec_traj_coef_t cache[NSEG];
+    mec_traj_point_t start;
+    mec_traj_t tr;
+    mec_traj_t un;
+    uint32_t s;
+    (void)state;
+    memset(&start, 0, sizeof start);
+    memset(segs, 0, sizeof segs);
+    start.x_um = -1500000000;
+    start.psi_urad = 123456;
+    for (s = 0; s < NSEG; ++s) {
+        /* rest to rest, a millimetre per second in x, y and a milliradian per second in psi */
+        const int32_t d = (int32_t)(durations[s] / 1000u);
+        const mec_traj_point_t *from = (s == 0u) ? &start : &segs[s - 1u].end;
+        segs[s].duration_us = durations[s];
+        segs[s].end.x_um = from->x_um + d;
+        segs[s].end.y_um = from->y_um + ((s % 2u) ? d : -d);
+        segs[s].end.psi_urad = from->psi_urad - d;
+    }
+    assert_int_equal(mec_traj_load_cached(&tr, &start, segs, NSEG, cache, NULL), MEC_OK);
+    assert_int_equal(mec_traj_load(&un, &start, segs, NSEG, NULL), MEC_OK);
+    for (s = 0; s < NSEG; ++s) {
+        const uint32_t t = durations[s];
+        const uint32_t at[5] = {0u, 1u, t / 2u, t - 1u, t};
+        const uint32_t b = ref_bit_length(t);
+        mec_traj_coef_t keep;
+        int k, trial;
+        assert_int_equal(tr.index, s);
+        assert_int_equal(tr.seg_duration_us, t);
+        assert_int_equal(un.seg_duration_us, t);
+        assert_int_equal(cache[s].tau_shl, 32u - b);
+        assert_int_equal(cache[s].tau_mul, (uint32_t)((((uint64_t)1 << (30u + b)) + t / 2u) / t));
+        for (k = 0; k < 5; ++k) {
+            check_eval_at(&tr, at[k]);
+            check_eval_at(&un, at[k]);
+        }
+        /* extreme coefficients in the cache entry, restored afterwards */
+        keep = cache[s];
+        for (trial = 0; trial < 40; ++trial) {
+            int a, j;
+            for (a = 0; a < 3; ++a) {
+                int32_t *polys[3] = {cache[s].pos[a], cache[s].vel[a], cache[s].acc[a]};
+                const int len[3] = {6, 5, 4};
+                const uint32_t shmax[3] = {(a == 2) ? 32u - MEC_TRAJ_FRAC_PSI_MIN : 32u - MEC_TRAJ_FRAC_POS_MIN,
+                                           MEC_TRAJ_FRAC_VEL_MAX - 24u, MEC_TRAJ_FRAC_ACC_MAX - 20u};
+                uint32_t *shifts[3] = {&cache[s].pos_shl[a], &cache[s].vel_shr[a], &cache[s].acc_shr[a]};
+                int p;
+                for (p = 0; p < 3; ++p) {
+                    /* one coefficient takes what is left of 2^31 - 7, the others random */
+                    const int big = trial % len[p];
+                    int64_t left = 2147483641;
+                    for (j = 0; j < len[p]; ++j) {
+                        if (j != big) {
+                            polys[p][j] = (trial % 4 == 0) ? 0 : rnd((int32_t)(left / (len[p] + 1)));
+                            left -= (polys[p][j] < 0) ? -(int64_t)polys[p][j] : polys[p][j];
+                        }
+                    }
+                    polys[p][big] = ((trial / 2) % 2) ? -(int32_t)left : (int32_t)left;
+                    *shifts[p] = (uint32_t)trial % (shmax[p] + 1u);
+                }
+            }
+            /* both forms of the output (the value's sums stay below 2^31 either way) */
+            cache[s].rounded = (uint16_t)((trial / 3) % 2);
+            for (k = 0; k < 5; ++k) check_eval_at(&tr, at[k]);
+            for (k = 0; k < 8; ++k) check_eval_at(&tr, (uint32_t)rnd((int32_t)(t / 2u)) + t / 2u);
+        }
+        cache[s] = keep;
+        /* to one microsecond before the end, then onto it: the next segment at 0 */
+        assert_int_equal(mec_traj_advance(&tr, t - 1u - tr.elapsed_us), 0u);
+        assert_int_equal(tr.index, s);
+        assert_int_equal(tr.elapsed_us, t - 1u);
+        assert_int_equal(mec_traj_advance(&tr, 0u), 0u);
+        assert_int_equal(tr.elapsed_us, t - 1u);
+        assert_int_equal(mec_traj_advance(&tr, 1u), (s + 1u == NSEG) ? 1u : 0u);
+        assert_int_equal(tr.elapsed_us, 0u);
+        assert_int_equal(tr.index, s + 1u);
+        mec_traj_seek(&un, tr.time_us);
+        assert_int_equal(un.index, tr.index);
+        assert_int_equal(un.elapsed_us, 0u);
+        assert_same_ref(&tr, &un);
+    }
+    /* finished: the hold state, evaluated at any time */
+    assert_int_equal(tr.seg_duration_us, 0u);
+    assert_int_equal(un.seg_duration_us, 0u);
+    check_eval_at(&tr, 0u);
+    check_eval_at(&tr, 0xFFFFFFFFu);
+    assert_int_equal(mec_traj_advance(&tr, 0xFFFFFFFFu), 1u);
+    assert_int_equal(tr.elapsed_us, 0u);
+    /* one step over every segment from the start lands in the hold state */
+    mec_traj_seek(&un, 0u);
+    assert_int_equal(un.seg_duration_us, durations[0]);
+    assert_int_equal(mec_traj_advance(&un, 0xFFFFFFFFu), 1u);
+    assert_int_equal(mec_traj_finished(&un), 1u);
+    assert_int_equal(un.seg_duration_us, 0u);
+}
+
+/* A constant in wire units (1e-6) as the segment check forms it: rounded (ties up) at fmax
+ * fractional bits, then rounded again to frac. */
+static int64_t ref_coef_q(int64_t wire, uint32_t fmax, uint32_t frac)
+{
+    const int64_t num = wire * ((int64_t)1 << fmax);
+    const int64_t q = (num >= 0) ? (num + 500000) / 1000000 : -((-num + 499999) / 1000000);
+    const uint32_t drop = fmax - frac;
+    const int64_t d = (int64_t)1 << drop;
+    const int64_t y = q + ((drop > 0u) ? d / 2 : 0);
+    return (y >= 0) ? y / d : -((-y + d - 1) / d);
+}
+
+/*
+ * The rounding half folded into the constant terms: real segments at the edges of the velocity
+ * and acceleration formats (where the value comes closest to 2^31 in its format) fold, and
+ * give the outputs of the unfolded terms; coefficients exactly at the bound of the fold
+ * (2 |e_0| + |e_1| + ... + 2 + 2R = 2^32, the value largest where it is evaluated) give them
+ * too, for every shift; one beyond it would not, which is why such a segment keeps the
+ * rounding in the evaluation (rounded = 0).
+ */
+static void test_fold_edges(void **state)
+{
+    static const int32_t speeds[] = {1999999, 2000000, 3999999, 4000000, 7999999, 8000000,
+                                     15999999, 16000000, 20000000};
+    static const int32_t accels[] = {7999999, 8000000, 15999999, 16000000, 31999999, 32000000,
+                                     63999999, 64000000, 100000000};
+    mec_traj_point_t start;
+    mec_traj_segment_t seg;
+    mec_traj_coef_t cache[1];
+    mec_traj_t tr;
+    size_t i;
+    uint32_t n, k;
+    (void)state;
+    for (i = 0; i < sizeof speeds / sizeof speeds[0]; ++i) {
+        /* constant velocity for 1 s: the value at the top of its format */
+        memset(&start, 0, sizeof start);
+        memset(&seg, 0, sizeof seg);
+        start.vx_um_s = start.omega_urad_s = seg.end.vx_um_s = seg.end.omega_urad_s = speeds[i];
+        start.vy_um_s = seg.end.vy_um_s = -speeds[i];
+        seg.duration_us = 1000000u;
+        seg.end.x_um = seg.end.psi_urad = speeds[i];
+        seg.end.y_um = -speeds[i];
+        assert_int_equal(mec_traj_load_cached(&tr, &start, &seg, 1, cache, NULL), MEC_OK);
+        assert_int_equal(cache[0].rounded, 1u);
+        {
+            /* constant: the rounded value plus the half, exactly (x in m/s, psi in rad/s) */
+            int a, j;
+            for (a = 0; a < 3; ++a) {
+                const uint32_t sh = cache[0].vel_shr[a];
+                const int64_t q = ref_coef_q((a == 1) ? -speeds[i] : speeds[i], MEC_TRAJ_FRAC_VEL_MAX, 24u + sh);
+                assert_int_equal(cache[0].vel[a][0], q + ((sh > 0u) ? ((int64_t)1 << (sh - 1u)) : 0));
+                for (j = 1; j < 5; ++j) assert_int_equal(cache[0].vel[a][j], 0);
+            }
+        }
+        for (k = 0; k <= 8u; ++k) check_eval_at(&tr, k * 125000u);
+        /* constant acceleration from rest for 0.5 s */
+        memset(&start, 0, sizeof start);
+        memset(&seg, 0, sizeof seg);
+        start.ax_um_s2 = seg.end.ax_um_s2 = accels[i];
+        start.ay_um_s2 = seg.end.ay_um_s2 = -accels[i];
+        start.alpha_urad_s2 = seg.end.alpha_urad_s2 = accels[i];
+        seg.duration_us = 200000u;
+        seg.end.vx_um_s = seg.end.omega_urad_s = accels[i] / 5;
+        seg.end.vy_um_s = -accels[i] / 5;
+        seg.end.x_um = seg.end.psi_urad = accels[i] / 50;
+        seg.end.y_um = -accels[i] / 50;
+        assert_int_equal(mec_traj_load_cached(&tr, &start, &seg, 1, cache, NULL), MEC_OK);
+        assert_int_equal(cache[0].rounded, 1u);
+        if (accels[i] % 50 == 0) { /* the end state exact: a constant acceleration */
+            int a, j;
+            for (a = 0; a < 3; ++a) {
+                const uint32_t sh = cache[0].acc_shr[a];
+                const int64_t q = ref_coef_q((a == 1) ? -accels[i] : accels[i], MEC_TRAJ_FRAC_ACC_MAX, 20u + sh);
+                assert_int_equal(cache[0].acc[a][0], q + ((sh > 0u) ? ((int64_t)1 << (sh - 1u)) : 0));
+                for (j = 1; j < 4; ++j) assert_int_equal(cache[0].acc[a][j], 0);
+            }
+        }
+        for (k = 0; k <= 8u; ++k) check_eval_at(&tr, k * 25000u);
+    }
+    /* at the bound, every shift, both signs: e_0 and e_1 only, the value largest at v = -1/2
+     * (elapsed 0) or v = 1/2 - 2^-32 (the end) */
+    memset(&start, 0, sizeof start);
+    memset(&seg, 0, sizeof seg);
+    seg.duration_us = 1000u;
+    assert_int_equal(mec_traj_load_cached(&tr, &start, &seg, 1, cache, NULL), MEC_OK);
+    for (n = 0; n <= 8u; ++n) {
+        const int64_t r = (n > 0u) ? ((int64_t)1 << (n - 1u)) : 0;
+        int sign;
+        for (sign = -1; sign <= 1; sign += 2) {
+            const int64_t e1 = 1000 + 2 * (int64_t)n; /* even: the bound is met exactly */
+            const int64_t e0 = ((int64_t)1 << 31) - 1 - r - e1 / 2;
+            int a;
+            memset(cache[0].vel, 0, sizeof cache[0].vel);
+            memset(cache[0].acc, 0, sizeof cache[0].acc);
+            for (a = 0; a < 3; ++a) {
+                cache[0].vel_shr[a] = (n <= 6u) ? n : 6u;
+                cache[0].acc_shr[a] = n;
+                {
+                    const int64_t rv = (cache[0].vel_shr[a] > 0u) ? ((int64_t)1 << (cache[0].vel_shr[a] - 1u)) : 0;
+                    const int64_t ev0 = ((int64_t)1 << 31) - 1 - rv - e1 / 2;
+                    /* a = 0: largest at the start (e_1 against v = -1/2), else at the end */
+                    const int64_t s1 = (a == 0) ? -sign : sign;
+                    cache[0].vel[a][0] = (int32_t)(sign * ev0 + rv);
+                    cache[0].vel[a][1] = (int32_t)(s1 * e1);
+                    cache[0].acc[a][0] = (int32_t)(sign * e0 + r);
+                    cache[0].acc[a][1] = (int32_t)(s1 * e1);
+                }
+            }
+            cache[0].rounded = 1u;
+            assert_true(ref_fold_fits(&cache[0]));
+            check_eval_at(&tr, 0u);
+            check_eval_at(&tr, 1u);
+            check_eval_at(&tr, 500u);
+            check_eval_at(&tr, 999u);
+            check_eval_at(&tr, 1000u);
+            /* one more in the magnitude of a constant term: beyond the bound */
+            cache[0].acc[0][0] += sign;
+            assert_false(ref_fold_fits(&cache[0]));
+        }
+    }
+}
+
 /* A coefficient cache changes nothing but the cost: the same references, bit for bit. */
 static void test_cached_is_identical(void **state)
 {
@@ -365,6 +755,8 @@ int main(void)
         cmocka_unit_test(test_end_states_and_seek),
         cmocka_unit_test(test_refusals),
         cmocka_unit_test(test_cached_is_identical),
+        cmocka_unit_test(test_eval_edges),
+        cmocka_unit_test(test_fold_edges),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

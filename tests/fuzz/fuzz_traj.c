@@ -52,12 +52,14 @@ static void check_knot(const mec_traj_t *t, const mec_traj_ref_t *r, const mec_t
     const int64_t got_acc[3] = {r->ax_q20_m_s2, r->ay_q20_m_s2, r->alpha_q20_rad_s2};
     for (a = 0u; a < 2u; ++a) {
         /* Horner at v = -1/2 over six coefficients: a few ulps of the segment's format. */
-        const int64_t tol = ((int64_t)16 << (32u - c->pos_frac[a])) + 8192;
+        const int64_t tol = ((int64_t)16 << c->pos_shl[a]) + 8192;
         FZ_CHECK(abs64(got_pos[a] - want_pos[a]) <= tol);
     }
     for (a = 0u; a < 3u; ++a) {
-        const int64_t tol_v = ((int64_t)16 << (c->vel_frac[a] >= 24u ? 0u : 24u - c->vel_frac[a])) + 2;
-        const int64_t tol_a = ((int64_t)16 << (c->acc_frac[a] >= 20u ? 0u : 20u - c->acc_frac[a])) + 2;
+        /* velocity and acceleration have at least the output's fractional bits (vel_shr and
+         * acc_shr are never negative): a few ulps of the output */
+        const int64_t tol_v = (int64_t)16 + 2;
+        const int64_t tol_a = (int64_t)16 + 2;
         FZ_CHECK(abs64(got_vel[a] - want_vel[a]) <= tol_v);
         FZ_CHECK(abs64(got_acc[a] - want_acc[a]) <= tol_a);
     }

@@ -170,12 +170,64 @@ static int axis_coef(int64_t p0, int64_t v0, int64_t a0, int64_t p1, int64_t v1,
                 pa[j] = mec_geom_i128_shl(pa[j], (uint32_t)j);
             }
         }
-        return poly_out(c, kpos, 6, pos_sh - 5u, pos_den, 32u, pos_fmin, co->pos[ax], &co->pos_frac[ax]) &&
-               poly_out(pv, kone, 5, 29u - 4u, mec_geom_i128_mul_s64(e6, t_us), MEC_TRAJ_FRAC_VEL_MAX,
-                        MEC_TRAJ_FRAC_VEL_MIN, co->vel[ax], &co->vel_frac[ax]) &&
-               poly_out(pa, kone, 4, 27u - 3u, mec_geom_i128_mul_s64(t_us, t_us), MEC_TRAJ_FRAC_ACC_MAX,
-                        MEC_TRAJ_FRAC_ACC_MIN, co->acc[ax], &co->acc_frac[ax]);
+        {
+            uint32_t pos_frac = 0u;
+            uint32_t vel_frac = 0u;
+            uint32_t acc_frac = 0u;
+            if (!poly_out(c, kpos, 6, pos_sh - 5u, pos_den, 32u, pos_fmin, co->pos[ax], &pos_frac) ||
+                !poly_out(pv, kone, 5, 29u - 4u, mec_geom_i128_mul_s64(e6, t_us), MEC_TRAJ_FRAC_VEL_MAX,
+                          MEC_TRAJ_FRAC_VEL_MIN, co->vel[ax], &vel_frac) ||
+                !poly_out(pa, kone, 4, 27u - 3u, mec_geom_i128_mul_s64(t_us, t_us), MEC_TRAJ_FRAC_ACC_MAX,
+                          MEC_TRAJ_FRAC_ACC_MIN, co->acc[ax], &acc_frac)) {
+                return 0;
+            }
+            /* poly_out keeps each within its [_MIN, _MAX], so the shifts are in range */
+            co->pos_shl[ax] = 32u - pos_frac;
+            co->vel_shr[ax] = vel_frac - 24u;
+            co->acc_shr[ax] = acc_frac - 20u;
+            return 1;
+        }
     }
+}
+
+/*
+ * Whether the rounding half R = 2^(n-1) of an output shift n (R = 0 for n = 0) can be added to
+ * the constant term e[0] of a polynomial e[0 .. len-1] without changing its output: Horner's
+ * rule with |v| <= 1/2 gives |h_k| <= |e_k| + |h_(k+1)| / 2 + 1/2 per step, so the value x
+ * has |x| < |e_0| + (|e_1| + ... + |e_(len-1)|) / 2 + 1, and x + R stays below 2^31 when
+ * 2 |e_0| + |e_1| + ... + |e_(len-1)| + 2 + 2R <= 2^32. The step with e_0 + R in place of e_0
+ * is then exactly x + R, and floor((x + R) / 2^n) is round(x / 2^n) with ties up.
+ */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static int fold_fits(const int32_t *e, int len, uint32_t n)
+{
+    uint64_t b = 2u + ((n > 0u) ? ((uint64_t)1u << n) : 0u);
+    int j;
+    for (j = 0; j < len; ++j) {
+        const uint64_t m = (e[j] < 0) ? (uint64_t)(-(int64_t)e[j]) : (uint64_t)e[j];
+        b += (j == 0) ? 2u * m : m;
+    }
+    return b <= ((uint64_t)1u << 32);
+}
+
+/* Folds the rounding halves into the constant terms when every polynomial allows it. */
+static void fold_rounding(mec_traj_coef_t *c)
+{
+    int a;
+    c->rounded = 0u;
+    for (a = 0; a < 3; ++a) {
+        if (!fold_fits(c->vel[a], 5, c->vel_shr[a]) || !fold_fits(c->acc[a], 4, c->acc_shr[a])) {
+            return;
+        }
+    }
+    for (a = 0; a < 3; ++a) {
+        /* |e_0| + R < 2^31 by the test above */
+        c->vel[a][0] += (c->vel_shr[a] > 0u) ? (int32_t)(1u << (c->vel_shr[a] - 1u)) : 0;
+        c->acc[a][0] += (c->acc_shr[a] > 0u) ? (int32_t)(1u << (c->acc_shr[a] - 1u)) : 0;
+    }
+    c->rounded = 1u;
 }
 
 static uint32_t bit_length(uint32_t v)
@@ -220,11 +272,17 @@ mec_status_t mec_traj_segment_check(const mec_traj_point_t *from, const mec_traj
     if (!ok) {
         return MEC_ERR_TRAJ_VALUE;
     }
-    /* tau_q30 = elapsed * 2^(30 + b) / T >> b with T < 2^b: the multiplier lies in (2^30, 2^31] */
-    c.tau_shift = bit_length(seg->duration_us);
-    c.tau_mul = (uint32_t)((((uint64_t)1u << (30u + c.tau_shift)) + (uint64_t)seg->duration_us / 2u) /
-                           (uint64_t)seg->duration_us);
+    /* tau_q30 = round(elapsed 2^(30 + b) / T / 2^b) with 2^(b-1) <= T < 2^b: the multiplier
+     * lies in (2^30, 2^31]; the evaluation shifts the time left by 32 - b (b in [10, 27]) so
+     * that the division by 2^b is the high word of a 64-bit product */
+    {
+        const uint32_t b = bit_length(seg->duration_us);
+        c.tau_mul = (uint32_t)((((uint64_t)1u << (30u + b)) + (uint64_t)seg->duration_us / 2u) /
+                               (uint64_t)seg->duration_us);
+        c.tau_shl = (uint16_t)(32u - b);
+    }
     c.duration_us = seg->duration_us;
+    fold_rounding(&c);
     if (coef != NULL) {
         *coef = c;
     }
@@ -255,13 +313,14 @@ static void coef_hold(const mec_traj_point_t *p, mec_traj_coef_t *c)
         for (j = 0; j < 4; ++j) {
             c->acc[a][j] = 0;
         }
-        c->pos_frac[a] = 32u;
-        c->vel_frac[a] = MEC_TRAJ_FRAC_VEL_MIN;
-        c->acc_frac[a] = MEC_TRAJ_FRAC_ACC_MIN;
+        c->pos_shl[a] = 0u;
+        c->vel_shr[a] = 0u;
+        c->acc_shr[a] = 0u;
     }
     c->tau_mul = 0u;
-    c->tau_shift = 0u;
+    c->tau_shl = 0u;
     c->duration_us = 0u;
+    c->rounded = 1u; /* zero shifts: nothing to fold */
 }
 
 /* ---- loading and time --------------------------------------------------------------------- */
@@ -306,6 +365,7 @@ static mec_status_t load(mec_traj_t *traj, const mec_traj_point_t *start, const 
     t.first = *start;
     t.start = *start;
     t.cache = cache;
+    t.seg_duration_us = segs[0].duration_us;
     *traj = t;
     return MEC_OK;
 }
@@ -337,36 +397,52 @@ uint32_t mec_traj_finished(const mec_traj_t *traj)
     return (traj->index >= traj->count) ? 1u : 0u;
 }
 
-uint32_t mec_traj_advance(mec_traj_t *traj, uint32_t dt_us)
+/*
+ * The rest of mec_traj_advance: the finished state, and the segment switches from
+ * e = elapsed + dt at or past the end of the active segment. Out of line, so that the common
+ * step (no switch) keeps a short prologue.
+ */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static uint32_t advance_switch(mec_traj_t *traj, uint64_t e)
 {
-    uint64_t e;
     if (traj->index >= traj->count) {
-        traj->time_us += dt_us;
         return 1u;
     }
-    traj->time_us += dt_us;
-    e = (uint64_t)traj->elapsed_us + dt_us;
     while (e >= active(traj)->duration_us) {
         e -= active(traj)->duration_us;
         traj->start = traj->segs[traj->index].end;
         traj->index += 1u;
-        if (traj->index >= traj->count) {
+        /* every segment was checked at load, so a failure of the check means the buffer
+         * changed: hold */
+        if ((traj->index >= traj->count) ||
+            ((traj->cache == NULL) &&
+             (mec_traj_segment_check(&traj->start, &traj->segs[traj->index], &traj->coef) != MEC_OK))) {
             traj->index = traj->count;
             coef_hold(&traj->start, &traj->coef);
             traj->elapsed_us = 0u;
-            return 1u;
-        }
-        /* every segment was checked at load, so a failure means the buffer changed: hold */
-        if ((traj->cache == NULL) &&
-            (mec_traj_segment_check(&traj->start, &traj->segs[traj->index], &traj->coef) != MEC_OK)) {
-            traj->index = traj->count;
-            coef_hold(&traj->start, &traj->coef);
-            traj->elapsed_us = 0u;
+            traj->seg_duration_us = 0u;
             return 1u;
         }
     }
     traj->elapsed_us = (uint32_t)e;
+    traj->seg_duration_us = active(traj)->duration_us;
     return 0u;
+}
+
+uint32_t mec_traj_advance(mec_traj_t *traj, uint32_t dt_us)
+{
+    const uint32_t elapsed_us = traj->elapsed_us;
+    traj->time_us += dt_us;
+    /* elapsed_us < seg_duration_us while a segment is active (load starts at 0, and every step
+     * leaves less than the duration), so the time left is positive and exact; when finished
+     * both are 0 and the test fails */
+    if (dt_us < traj->seg_duration_us - elapsed_us) {
+        traj->elapsed_us = elapsed_us + dt_us;
+        return 0u;
+    }
+    return advance_switch(traj, (uint64_t)elapsed_us + dt_us);
 }
 
 void mec_traj_seek(mec_traj_t *traj, uint64_t time_us)
@@ -379,8 +455,10 @@ void mec_traj_seek(mec_traj_t *traj, uint64_t time_us)
         ((traj->cache == NULL) && (mec_traj_segment_check(&traj->first, &traj->segs[0], &traj->coef) != MEC_OK))) {
         traj->index = traj->count;
         coef_hold(&traj->first, &traj->coef);
+        traj->seg_duration_us = 0u;
         return;
     }
+    traj->seg_duration_us = active(traj)->duration_us;
     while (time_us > 0u) {
         const uint32_t step = (time_us > 0x40000000u) ? 0x40000000u : (uint32_t)time_us;
         (void)mec_traj_advance(traj, step);
@@ -390,109 +468,476 @@ void mec_traj_seek(mec_traj_t *traj, uint64_t time_us)
 
 /* ---- evaluation --------------------------------------------------------------------------- */
 
+/* The form of one Horner step: SMMLAR (ARMv7E-M), SMLAL (ARMv7-M), 16-bit limbs (ARMv6-M, or
+ * MEC_FIX_FORCE_16X16_MUL on any target), else the portable 64-bit form. */
+#if defined(__GNUC__) && defined(__ARM_FEATURE_DSP) && defined(__thumb2__)
+#define TRAJ_STEP_SMMLAR 1
+#define TRAJ_STEP_SMLAL 0
+#define TRAJ_STEP_LIMBS 0
+#elif MEC_FIX_MUL_16X16
+#define TRAJ_STEP_SMMLAR 0
+#define TRAJ_STEP_SMLAL 0
+#define TRAJ_STEP_LIMBS 1
+#elif defined(__GNUC__) && defined(__thumb2__)
+#define TRAJ_STEP_SMMLAR 0
+#define TRAJ_STEP_SMLAL 1
+#define TRAJ_STEP_LIMBS 0
+#else
+#define TRAJ_STEP_SMMLAR 0
+#define TRAJ_STEP_SMLAL 0
+#define TRAJ_STEP_LIMBS 0
+#endif
+
+#if defined(__GNUC__)
+#define TRAJ_ALWAYS_INLINE __attribute__((always_inline)) inline
+#else
+#define TRAJ_ALWAYS_INLINE inline
+#endif
+
+/*
+ * The point of evaluation: v = tau - 1/2 in Q32, v = 4 tau_q30 - 2^31, so |v| <= 1/2 and v is a
+ * multiple of 4. The 16-bit-limb step multiplies by w = v / 4 = tau_q30 - 2^29 instead, split
+ * once per evaluation as w = wh 2^16 + wl with wl the low 16 bits of w taken as signed, in
+ * [-2^15, 2^15), and wh = (w - wl) / 2^16 in [-2^13, 2^13] (|w| <= 2^29).
+ */
+typedef struct tpoint {
+    int32_t v;
+#if TRAJ_STEP_LIMBS
+    int32_t wl;
+    int32_t wh;
+    int32_t k13; /* 2^13, the rounding constant of the step, kept in a register */
+#endif
+} tpoint_t;
+
+/* ARMv6-M with gcc: the limb step and the output rounding as inline assembly */
+#if TRAJ_STEP_LIMBS && defined(__GNUC__) && !defined(__clang__) && defined(__ARM_ARCH_6M__)
+#define TRAJ_LIMBS_ASM 1
+#else
+#define TRAJ_LIMBS_ASM 0
+#endif
+
+#if TRAJ_STEP_LIMBS
+/* floor(x / 2^14): one ASRS on ARMv6-M (as mec_ctl_asr16) */
+static inline int32_t asr14(int32_t x)
+{
+#if defined(__GNUC__) && defined(__ARM_ARCH_6M__)
+    int32_t r;
+    __asm__("asr %0, %1, #14" : "=l"(r) : "l"(x) : "cc");
+    return r;
+#else
+    return mec_asr_s32(x, 14u);
+#endif
+}
+#endif
+
 /*
  * One Horner step e + acc v with v in Q32 (|v| <= 1/2): the high word of
- * e 2^32 + 2^31 + acc v, which a Cortex-M3/M4 forms with one SMLAL. The sum of |e| is below
+ * e 2^32 + 2^31 + acc v, which a Cortex-M3 forms with one SMLAL. The sum of |e| is below
  * 2^31 (checked when the segment is loaded) and |v| <= 1/2, so the result fits int32_t.
  */
-static inline int32_t hstep(int32_t e, int32_t acc, int32_t v)
+static TRAJ_ALWAYS_INLINE int32_t hstep(int32_t e, int32_t acc, const tpoint_t *t)
 {
-#if defined(__GNUC__) && defined(__ARM_FEATURE_DSP) && defined(__thumb2__)
+#if TRAJ_STEP_SMMLAR
     /* Cortex-M4 (DSP extension): SMMLAR is exactly this step, (e 2^32 + acc v + 2^31) >> 32,
      * in one instruction, where the C form needs the rounding constant set again before each
      * SMLAL; the same bits (test_arm_bitexact replays the M4 build against the host) */
     int32_t r;
-    __asm__("smmlar %0, %1, %2, %3" : "=r"(r) : "r"(acc), "r"(v), "r"(e));
+    __asm__("smmlar %0, %1, %2, %3" : "=r"(r) : "r"(acc), "r"(t->v), "r"(e));
     return r;
-#elif MEC_FIX_MUL_16X16
-    /* Without a long multiply (ARMv6-M): only the high word is needed, so the 16-bit limb
-     * products are summed into it directly, with the carries out of the low word kept by hand:
-     * acc v = ah vh 2^32 + (ah vl + al vh) 2^16 + al vl, and m 2^16 = (m >> 16) 2^32 +
-     * (m mod 2^16) 2^16. The same value as below, modulo 2^32. */
-    const int32_t ah = mec_ctl_asr16(acc);
-    const int32_t vh = mec_ctl_asr16(v);
-    const uint32_t al = (uint32_t)acc & 0xFFFFu;
-    const uint32_t vl = (uint32_t)v & 0xFFFFu;
-    const uint32_t p0 = al * vl;
-    const int32_t m1 = ah * (int32_t)vl;
-    const int32_t m2 = (int32_t)al * vh;
-    const uint32_t lo0 = p0 + 0x80000000u;
-    const uint32_t lo1 = lo0 + ((uint32_t)m1 << 16);
-    const uint32_t lo2 = lo1 + ((uint32_t)m2 << 16);
-    const uint32_t hi = (uint32_t)e + (uint32_t)(ah * vh) + (uint32_t)mec_ctl_asr16(m1) + (uint32_t)mec_ctl_asr16(m2) +
-                        ((lo0 < p0) ? 1u : 0u) + ((lo1 < lo0) ? 1u : 0u) + ((lo2 < lo1) ? 1u : 0u);
-    return mec_s32_from_u32(hi);
+#elif TRAJ_STEP_SMLAL
+    /* Cortex-M3: one SMLAL on (low, high) = (2^31, e); the C form below makes gcc add the
+     * rounding constant after the product in some steps (two more instructions); the same bits */
+    uint32_t lo = 0x80000000u;
+    int32_t hi = e;
+    __asm__("smlal %0, %1, %2, %3" : "+r"(lo), "+r"(hi) : "r"(acc), "r"(t->v));
+    return hi;
+#elif TRAJ_STEP_LIMBS
+    /* Without a long multiply (ARMv6-M): acc = ah 2^16 + al (ah = floor(acc / 2^16) in
+     * [-2^15, 2^15), al in [0, 2^16)), so acc v = 4 acc w = 2^34 ah wh + 2^18 s + 4 al wl with
+     * s = ah wl + al wh. The bounds: |ah wh| <= 2^28, |ah wl| <= 2^30, |al wh| < 2^29, so
+     * |s| < 2^30 + 2^29, and |al wl| < 2^31: every product and s fit int32_t. Then
+     * floor((2^31 + 2^18 s + 4 al wl) / 2^32) = floor((2^29 + 2^16 s + al wl) / 2^30)
+     * = floor((2^13 + s + floor(al wl / 2^16)) / 2^14) (the dropped low 16 bits of al wl cannot
+     * carry past an integer), and 2^13 + s + floor(al wl / 2^16) is below 2^31 in magnitude.
+     * The same value as the 64-bit form below, modulo 2^32. */
+#if TRAJ_LIMBS_ASM
+    /* the C form below in 16 instructions, where gcc makes about 20 of it (register moves and
+     * a UXTH as two shifts); unified syntax inside, gcc's divided syntax restored after */
+    int32_t al = acc;
+    int32_t hi = e;
+    int32_t ah;
+    int32_t ll;
+    int32_t sm;
+    __asm__(".syntax unified\n\t"
+            "asrs %[ah], %[al], #16\n\t"
+            "uxth %[al], %[al]\n\t"
+            "movs %[ll], %[wl]\n\t"
+            "muls %[ll], %[al], %[ll]\n\t"
+            "muls %[al], %[wh], %[al]\n\t"
+            "movs %[sm], %[wl]\n\t"
+            "muls %[sm], %[ah], %[sm]\n\t"
+            "muls %[ah], %[wh], %[ah]\n\t"
+            "lsls %[ah], %[ah], #2\n\t"
+            "adds %[hi], %[hi], %[ah]\n\t"
+            "adds %[sm], %[sm], %[al]\n\t"
+            "asrs %[ll], %[ll], #16\n\t"
+            "adds %[sm], %[sm], %[ll]\n\t"
+            "add %[sm], %[sm], %[k]\n\t"
+            "asrs %[sm], %[sm], #14\n\t"
+            "adds %[hi], %[hi], %[sm]\n\t"
+            ".syntax divided"
+            : [hi] "+l"(hi), [al] "+l"(al), [ah] "=&l"(ah), [ll] "=&l"(ll), [sm] "=&l"(sm)
+            : [wl] "l"(t->wl), [wh] "l"(t->wh), [k] "h"(t->k13)
+            : "cc");
+    return hi;
 #else
-    const uint64_t t = ((uint64_t)(uint32_t)e << 32) + 0x80000000u + (uint64_t)mec_ctl_mul64(acc, v);
-    return mec_s32_from_u32((uint32_t)(t >> 32));
+    const int32_t ah = mec_ctl_asr16(acc);
+    const int32_t al = (int32_t)((uint32_t)acc & 0xFFFFu);
+    const int32_t ll = al * t->wl;
+    const int32_t sm = (ah * t->wl) + (al * t->wh);
+    const uint32_t hi = (uint32_t)e + ((uint32_t)(ah * t->wh) << 2) +
+                        (uint32_t)asr14(0x2000 + sm + mec_ctl_asr16(ll));
+    return mec_s32_from_u32(hi);
+#endif
+#else
+    const uint64_t r = ((uint64_t)(uint32_t)e << 32) + 0x80000000u + (uint64_t)mec_ctl_mul64(acc, t->v);
+    return mec_s32_from_u32((uint32_t)(r >> 32));
 #endif
 }
 
-static inline int32_t horner6(const int32_t *e, int32_t v)
+static TRAJ_ALWAYS_INLINE int32_t horner6(const int32_t *e, const tpoint_t *t)
 {
-    return hstep(e[0], hstep(e[1], hstep(e[2], hstep(e[3], hstep(e[4], e[5], v), v), v), v), v);
+    return hstep(e[0], hstep(e[1], hstep(e[2], hstep(e[3], hstep(e[4], e[5], t), t), t), t), t);
 }
 
-static inline int32_t horner5(const int32_t *e, int32_t v)
+static TRAJ_ALWAYS_INLINE int32_t horner5(const int32_t *e, const tpoint_t *t)
 {
-    return hstep(e[0], hstep(e[1], hstep(e[2], hstep(e[3], e[4], v), v), v), v);
+    return hstep(e[0], hstep(e[1], hstep(e[2], hstep(e[3], e[4], t), t), t), t);
 }
 
-static inline int32_t horner4(const int32_t *e, int32_t v)
+static TRAJ_ALWAYS_INLINE int32_t horner4(const int32_t *e, const tpoint_t *t)
 {
-    return hstep(e[0], hstep(e[1], hstep(e[2], e[3], v), v), v);
+    return hstep(e[0], hstep(e[1], hstep(e[2], e[3], t), t), t);
 }
 
 /* round(x / 2^n) (ties up), n in [0, 31] */
 static inline int32_t rshr_var(int32_t x, uint32_t n)
 {
-    /* floor(x / 2^n) plus the bit below the cut, bit n - 1 of x (none for n = 0: bit n of
-     * 2x is bit n - 1 of x, and bit 0 of 2x is zero). The portable floor shifts only a
-     * non-negative value, ~x for negative x. */
 #if defined(__GNUC__) && defined(__thumb2__)
-    /* ARMv7-M: the floor is one ASR by a register (compilers do not form it from the
-     * portable expression below when n is a variable); the same value */
-    int32_t fl;
-    __asm__("asr %0, %1, %2" : "=r"(fl) : "r"(x), "r"(n));
+    /* ARMv7-M: floor(x / 2^n) is one ASRS by a register, which leaves the last bit shifted
+     * out, bit n - 1 of x, in the carry flag, and ADC adds it; for n = 0 ASRS leaves the carry
+     * as it was, so CMN x, #0 (x + 0 never carries) clears it first. The same value as the
+     * portable form. */
+    int32_t r;
+    __asm__("cmn %1, #0\n\tasrs %0, %1, %2\n\tadc %0, %0, #0" : "=&r"(r) : "r"(x), "r"(n) : "cc");
+    return r;
+#elif TRAJ_LIMBS_ASM
+    /* ARMv6-M: the same with two-operand forms; MOVS #0 leaves the carry alone, ADDS #0
+     * clears it */
+    int32_t r;
+    int32_t z;
+    __asm__(".syntax unified\n\t"
+            "movs %[z], #0\n\t"
+            "adds %[r], %[x], #0\n\t"
+            "asrs %[r], %[r], %[n]\n\t"
+            "adcs %[r], %[r], %[z]\n\t"
+            ".syntax divided"
+            : [r] "=&l"(r), [z] "=&l"(z)
+            : [x] "l"(x), [n] "l"(n)
+            : "cc");
+    return r;
 #else
+    /* floor(x / 2^n) plus the bit below the cut, bit n - 1 of x (none for n = 0: bit n of
+     * 2x is bit n - 1 of x, and bit 0 of 2x is zero). The floor shifts only a non-negative
+     * value, ~x for negative x. */
     const int32_t fl = (x >= 0) ? (int32_t)((uint32_t)x >> n) : ~(int32_t)((uint32_t)~x >> n);
-#endif
     return fl + (int32_t)((((uint32_t)x << 1) >> n) & 1u);
+#endif
 }
 
-/* v = tau - 1/2 in Q32 for elapsed_us into the segment of coefficients c */
-static int32_t eval_v(const mec_traj_coef_t *c, uint32_t elapsed_us)
+#if TRAJ_STEP_LIMBS
+/*
+ * floor((a b + 2^31) / 2^32) for a b + 2^31 < 2^64, from 16-bit limbs (ARMv6-M has no long
+ * multiply; the generic 64x64 helper costs a call and about 40 instructions):
+ * a b + 2^31 = 2^32 (ah bh + (m1 >> 16) + (m2 >> 16)) + 2^16 q + (al bl mod 2^16) with
+ * m1 = ah bl, m2 = al bh and q = (m1 mod 2^16) + (m2 mod 2^16) + (al bl >> 16) + 2^15 < 2^18,
+ * so the low 16 bits cannot carry past 2^16 q, and the quotient is the first term plus
+ * q >> 16 (taken modulo 2^32, exact when the quotient fits, as here).
+ */
+static inline uint32_t mulhi_round_u32(uint32_t a, uint32_t b)
 {
-    uint32_t tau = (uint32_t)(((uint64_t)elapsed_us * c->tau_mul + (((uint64_t)1u << c->tau_shift) >> 1)) >>
-                              c->tau_shift);
+    const uint32_t ah = a >> 16;
+    const uint32_t al = a & 0xFFFFu;
+    const uint32_t bh = b >> 16;
+    const uint32_t bl = b & 0xFFFFu;
+    const uint32_t m1 = ah * bl;
+    const uint32_t m2 = al * bh;
+    const uint32_t q = (m1 & 0xFFFFu) + (m2 & 0xFFFFu) + ((al * bl) >> 16) + 0x8000u;
+    return (ah * bh) + (m1 >> 16) + (m2 >> 16) + (q >> 16);
+}
+#endif
+
+/* floor(x / 2^n), n in [0, 31]: the output of a polynomial with its rounding folded in */
+static inline int32_t asr_var(int32_t x, uint32_t n)
+{
+#if defined(__GNUC__) && defined(__thumb2__)
+    int32_t r;
+    __asm__("asr %0, %1, %2" : "=r"(r) : "r"(x), "r"(n));
+    return r;
+#elif TRAJ_LIMBS_ASM
+    int32_t r = x;
+    __asm__(".syntax unified\n\tasrs %[r], %[r], %[n]\n\t.syntax divided" : [r] "+l"(r) : [n] "l"(n) : "cc");
+    return r;
+#else
+    return (x >= 0) ? (int32_t)((uint32_t)x >> n) : ~(int32_t)((uint32_t)~x >> n);
+#endif
+}
+
+/* The point of evaluation at elapsed_us into the segment of coefficients c. */
+static TRAJ_ALWAYS_INLINE void eval_point(const mec_traj_coef_t *c, uint32_t elapsed_us, tpoint_t *t)
+{
+    /* elapsed_us <= duration_us < 2^(32 - tau_shl) (the hold state: tau_shl = tau_mul = 0), so
+     * the shift keeps every bit, and the product is below 2^63 */
+    const uint32_t e_sh = elapsed_us << c->tau_shl;
+#if TRAJ_STEP_LIMBS
+    uint32_t tau = mulhi_round_u32(e_sh, c->tau_mul);
+#else
+    uint32_t tau = (uint32_t)(((uint64_t)e_sh * c->tau_mul + 0x80000000u) >> 32);
+#endif
+    /* tau <= 2^30 + 1 (tau_mul <= (2^(30+b) + T/2) / T), so it is non-negative as int32_t */
+#if defined(__GNUC__) && defined(__thumb2__)
+    /* ARMv7-M: the clamp below is one USAT */
+    __asm__("usat %0, #30, %1" : "=r"(tau) : "r"(tau));
+#else
     if (tau >= (1u << 30)) {
         tau = (1u << 30) - 1u; /* v = 1/2 - 2^-32 at the very end: below the resolution */
     }
-    return mec_s32_from_u32(tau * 4u + 0x80000000u);
+#endif
+#if defined(__GNUC__) && defined(__thumb2__) && TRAJ_STEP_SMLAL
+    /* Cortex-M3: one ADD with the shifted operand, on the register that holds 2^31 for the
+     * Horner steps anyway; the same value */
+    {
+        int32_t v;
+        __asm__("add %0, %1, %2, lsl #2" : "=r"(v) : "r"(0x80000000u), "r"(tau));
+        t->v = v;
+    }
+#else
+    t->v = mec_s32_from_u32(tau * 4u + 0x80000000u);
+#endif
+#if TRAJ_STEP_LIMBS
+    {
+        /* w = tau - 2^29 in [-2^29, 2^29); wl its low 16 bits as a signed value */
+        const int32_t w = (int32_t)tau - 0x20000000;
+        const int32_t wl = (int32_t)(((uint32_t)w & 0xFFFFu) ^ 0x8000u) - 0x8000;
+        t->wl = wl;
+        t->wh = mec_ctl_asr16(w - wl);
+        t->k13 = 0x2000;
+    }
+#endif
 }
 
-/* heading, velocities and accelerations at v (the per-tick part of the reference) */
-static void eval_motion(const mec_traj_coef_t *c, int32_t t, mec_traj_motion_t *m)
+/*
+ * ARMv7-M with gcc: each polynomial of the per-tick part as one block of assembly that loads
+ * its coefficients with one LDM and runs its Horner steps on them, SMMLAR (Cortex-M4) or
+ * MOV + SMLAL (Cortex-M3), exactly the steps of hstep, then the output rounding of rshr_var.
+ * The heading, velocity and acceleration polynomials follow each other in mec_traj_coef_t
+ * (pos[2], vel[0..2], acc[0..2], checked below), so one pointer walks them with write-back.
+ */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__thumb2__) && (TRAJ_STEP_SMMLAR || TRAJ_STEP_SMLAL)
+#define TRAJ_MOTION_ASM 1
+#include <stddef.h>
+typedef char traj_vel_follows_pos[(offsetof(mec_traj_coef_t, vel) == offsetof(mec_traj_coef_t, pos) + 18u * 4u) ? 1 : -1];
+typedef char traj_acc_follows_vel[(offsetof(mec_traj_coef_t, acc) == offsetof(mec_traj_coef_t, vel) + 15u * 4u) ? 1 : -1];
+
+#if TRAJ_STEP_SMMLAR
+#define TRAJ_STEP_ASM(hi, acc) "smmlar " hi ", " acc ", %[v], " hi "\n\t"
+#else
+#define TRAJ_STEP_ASM(hi, acc) "mov %[lo], %[half]\n\tsmlal %[lo], " hi ", " acc ", %[v]\n\t"
+#endif
+/* x rounded by the shift in memory operand n, loaded into r5 (free after the last step) */
+#define TRAJ_ROUND_ASM(x) "ldr r5, %[n]\n\tcmn " x ", #0\n\tasrs %[out], " x ", r5\n\tadc %[out], %[out], #0"
+/* the same when the rounding half is folded into the constant term: a floor */
+#define TRAJ_FLOOR_ASM(x) "ldr r5, %[n]\n\tasr %[out], " x ", r5"
+
+/* the heading, psi0 plus the offset polynomial (six coefficients at *p) shifted left by
+ * pos_shl[2] (modulo a turn); *p moves past the coefficients */
+static TRAJ_ALWAYS_INLINE int32_t poly6_asm(const int32_t **p, const mec_traj_coef_t *c, const tpoint_t *t)
 {
-    /* pos_frac <= 32: the heading offset scales up to 2^32 per turn */
-    m->psi = c->psi0 + (mec_bangle_t)(uint64_t)((int64_t)horner6(c->pos[2], t) *
-                                                (int64_t)((uint64_t)1u << (32u - c->pos_frac[2])));
-    m->vx_q24_m_s = rshr_var(horner5(c->vel[0], t), c->vel_frac[0] - 24u);
-    m->vy_q24_m_s = rshr_var(horner5(c->vel[1], t), c->vel_frac[1] - 24u);
-    m->omega_q24_rad_s = rshr_var(horner5(c->vel[2], t), c->vel_frac[2] - 24u);
-    m->ax_q20_m_s2 = rshr_var(horner4(c->acc[0], t), c->acc_frac[0] - 20u);
-    m->ay_q20_m_s2 = rshr_var(horner4(c->acc[1], t), c->acc_frac[1] - 20u);
-    m->alpha_q20_rad_s2 = rshr_var(horner4(c->acc[2], t), c->acc_frac[2] - 20u);
+    int32_t out;
+#if TRAJ_STEP_SMLAL
+    uint32_t lo;
+#endif
+    __asm__("ldmia %[p]!, {r4, r5, r6, r7, r8, r9}\n\t"
+            TRAJ_STEP_ASM("r8", "r9") TRAJ_STEP_ASM("r7", "r8") TRAJ_STEP_ASM("r6", "r7")
+            TRAJ_STEP_ASM("r5", "r6") TRAJ_STEP_ASM("r4", "r5")
+            "ldr r5, %[sh]\n\t"
+            "lsl r4, r4, r5\n\t"
+            "ldr r5, %[psi0]\n\t"
+            "add %[out], r4, r5"
+            : [p] "+r"(*p), [out] "=r"(out)
+#if TRAJ_STEP_SMLAL
+              , [lo] "=&r"(lo)
+            : [v] "r"(t->v), [half] "r"(0x80000000u), [sh] "m"(c->pos_shl[2]), [psi0] "m"(c->psi0), "m"(*c)
+#else
+            : [v] "r"(t->v), [sh] "m"(c->pos_shl[2]), [psi0] "m"(c->psi0), "m"(*c)
+#endif
+            : "r4", "r5", "r6", "r7", "r8", "r9");
+    return out;
 }
 
-/* the whole reference at v: positions (Q32 m) and the motion part */
-static void eval_full(const mec_traj_coef_t *c, int32_t t, mec_traj_ref_t *ref)
+/* a velocity polynomial (five coefficients) at *p, rounded by 2^n; *p moves past it */
+static TRAJ_ALWAYS_INLINE int32_t poly5_asm(const int32_t **p, const mec_traj_coef_t *c, const tpoint_t *t,
+                                             const uint32_t *n)
+{
+    int32_t out;
+#if TRAJ_STEP_SMLAL
+    uint32_t lo;
+#endif
+    __asm__("ldmia %[p]!, {r4, r5, r6, r7, r8}\n\t"
+            TRAJ_STEP_ASM("r7", "r8") TRAJ_STEP_ASM("r6", "r7") TRAJ_STEP_ASM("r5", "r6")
+            TRAJ_STEP_ASM("r4", "r5") TRAJ_ROUND_ASM("r4")
+            : [p] "+r"(*p), [out] "=&r"(out)
+#if TRAJ_STEP_SMLAL
+              , [lo] "=&r"(lo)
+            : [v] "r"(t->v), [half] "r"(0x80000000u), [n] "m"(*n), "m"(*c)
+#else
+            : [v] "r"(t->v), [n] "m"(*n), "m"(*c)
+#endif
+            : "r4", "r5", "r6", "r7", "r8", "cc");
+    return out;
+}
+
+/* a velocity polynomial (five coefficients) at *p, shifted right by n (rounding folded in); *p moves past it */
+static TRAJ_ALWAYS_INLINE int32_t poly5_floor_asm(const int32_t **p, const mec_traj_coef_t *c, const tpoint_t *t,
+                                             const uint32_t *n)
+{
+    int32_t out;
+#if TRAJ_STEP_SMLAL
+    uint32_t lo;
+#endif
+    __asm__("ldmia %[p]!, {r4, r5, r6, r7, r8}\n\t"
+            TRAJ_STEP_ASM("r7", "r8") TRAJ_STEP_ASM("r6", "r7") TRAJ_STEP_ASM("r5", "r6")
+            TRAJ_STEP_ASM("r4", "r5") TRAJ_FLOOR_ASM("r4")
+            : [p] "+r"(*p), [out] "=&r"(out)
+#if TRAJ_STEP_SMLAL
+              , [lo] "=&r"(lo)
+            : [v] "r"(t->v), [half] "r"(0x80000000u), [n] "m"(*n), "m"(*c)
+#else
+            : [v] "r"(t->v), [n] "m"(*n), "m"(*c)
+#endif
+            : "r4", "r5", "r6", "r7", "r8", "cc");
+    return out;
+}
+
+/* an acceleration polynomial (four coefficients) at *p, rounded by 2^n; *p moves past it */
+static TRAJ_ALWAYS_INLINE int32_t poly4_asm(const int32_t **p, const mec_traj_coef_t *c, const tpoint_t *t,
+                                             const uint32_t *n)
+{
+    int32_t out;
+#if TRAJ_STEP_SMLAL
+    uint32_t lo;
+#endif
+    __asm__("ldmia %[p]!, {r4, r5, r6, r7}\n\t"
+            TRAJ_STEP_ASM("r6", "r7") TRAJ_STEP_ASM("r5", "r6") TRAJ_STEP_ASM("r4", "r5")
+            TRAJ_ROUND_ASM("r4")
+            : [p] "+r"(*p), [out] "=&r"(out)
+#if TRAJ_STEP_SMLAL
+              , [lo] "=&r"(lo)
+            : [v] "r"(t->v), [half] "r"(0x80000000u), [n] "m"(*n), "m"(*c)
+#else
+            : [v] "r"(t->v), [n] "m"(*n), "m"(*c)
+#endif
+            : "r4", "r5", "r6", "r7", "cc");
+    return out;
+}
+
+/* an acceleration polynomial (four coefficients) at *p, shifted right by n (rounding folded in); *p moves past it */
+static TRAJ_ALWAYS_INLINE int32_t poly4_floor_asm(const int32_t **p, const mec_traj_coef_t *c, const tpoint_t *t,
+                                             const uint32_t *n)
+{
+    int32_t out;
+#if TRAJ_STEP_SMLAL
+    uint32_t lo;
+#endif
+    __asm__("ldmia %[p]!, {r4, r5, r6, r7}\n\t"
+            TRAJ_STEP_ASM("r6", "r7") TRAJ_STEP_ASM("r5", "r6") TRAJ_STEP_ASM("r4", "r5")
+            TRAJ_FLOOR_ASM("r4")
+            : [p] "+r"(*p), [out] "=&r"(out)
+#if TRAJ_STEP_SMLAL
+              , [lo] "=&r"(lo)
+            : [v] "r"(t->v), [half] "r"(0x80000000u), [n] "m"(*n), "m"(*c)
+#else
+            : [v] "r"(t->v), [n] "m"(*n), "m"(*c)
+#endif
+            : "r4", "r5", "r6", "r7", "cc");
+    return out;
+}
+#else
+#define TRAJ_MOTION_ASM 0
+#endif
+
+/* heading, velocities and accelerations at t (the per-tick part of the reference); inlined
+ * into its callers so that the point of evaluation stays in registers */
+static TRAJ_ALWAYS_INLINE void eval_motion_as(const mec_traj_coef_t *c, const tpoint_t *t, mec_traj_motion_t *m,
+                                              int folded)
+{
+#if TRAJ_MOTION_ASM
+    const int32_t *p = c->pos[2];
+    m->psi = (mec_bangle_t)poly6_asm(&p, c, t);
+    if (folded) {
+        m->vx_q24_m_s = poly5_floor_asm(&p, c, t, &c->vel_shr[0]);
+        m->vy_q24_m_s = poly5_floor_asm(&p, c, t, &c->vel_shr[1]);
+        m->omega_q24_rad_s = poly5_floor_asm(&p, c, t, &c->vel_shr[2]);
+        m->ax_q20_m_s2 = poly4_floor_asm(&p, c, t, &c->acc_shr[0]);
+        m->ay_q20_m_s2 = poly4_floor_asm(&p, c, t, &c->acc_shr[1]);
+        m->alpha_q20_rad_s2 = poly4_floor_asm(&p, c, t, &c->acc_shr[2]);
+    } else {
+        m->vx_q24_m_s = poly5_asm(&p, c, t, &c->vel_shr[0]);
+        m->vy_q24_m_s = poly5_asm(&p, c, t, &c->vel_shr[1]);
+        m->omega_q24_rad_s = poly5_asm(&p, c, t, &c->vel_shr[2]);
+        m->ax_q20_m_s2 = poly4_asm(&p, c, t, &c->acc_shr[0]);
+        m->ay_q20_m_s2 = poly4_asm(&p, c, t, &c->acc_shr[1]);
+        m->alpha_q20_rad_s2 = poly4_asm(&p, c, t, &c->acc_shr[2]);
+    }
+#else
+    /* pos_shl <= 12: the heading offset scales up to 2^32 per turn, modulo a turn */
+    m->psi = c->psi0 + ((uint32_t)horner6(c->pos[2], t) << c->pos_shl[2]);
+    if (folded) {
+        m->vx_q24_m_s = asr_var(horner5(c->vel[0], t), c->vel_shr[0]);
+        m->vy_q24_m_s = asr_var(horner5(c->vel[1], t), c->vel_shr[1]);
+        m->omega_q24_rad_s = asr_var(horner5(c->vel[2], t), c->vel_shr[2]);
+        m->ax_q20_m_s2 = asr_var(horner4(c->acc[0], t), c->acc_shr[0]);
+        m->ay_q20_m_s2 = asr_var(horner4(c->acc[1], t), c->acc_shr[1]);
+        m->alpha_q20_rad_s2 = asr_var(horner4(c->acc[2], t), c->acc_shr[2]);
+    } else {
+        m->vx_q24_m_s = rshr_var(horner5(c->vel[0], t), c->vel_shr[0]);
+        m->vy_q24_m_s = rshr_var(horner5(c->vel[1], t), c->vel_shr[1]);
+        m->omega_q24_rad_s = rshr_var(horner5(c->vel[2], t), c->vel_shr[2]);
+        m->ax_q20_m_s2 = rshr_var(horner4(c->acc[0], t), c->acc_shr[0]);
+        m->ay_q20_m_s2 = rshr_var(horner4(c->acc[1], t), c->acc_shr[1]);
+        m->alpha_q20_rad_s2 = rshr_var(horner4(c->acc[2], t), c->acc_shr[2]);
+    }
+#endif
+}
+
+/* the per-tick part with the segment's form of the output rounding (mec_traj_coef_t.rounded) */
+static TRAJ_ALWAYS_INLINE void eval_motion(const mec_traj_coef_t *c, const tpoint_t *t, mec_traj_motion_t *m)
+{
+    if (c->rounded != 0u) {
+        eval_motion_as(c, t, m, 1);
+    } else {
+        eval_motion_as(c, t, m, 0);
+    }
+}
+
+/* the whole reference at t: positions (Q32 m) and the motion part */
+static void eval_full(const mec_traj_coef_t *c, const tpoint_t *t, mec_traj_ref_t *ref)
 {
     mec_traj_motion_t m;
     eval_motion(c, t, &m);
-    /* pos_frac <= 32: the offsets scale up to Q32 (m) */
-    ref->x_q32_m = c->x0_q32_m + (int64_t)horner6(c->pos[0], t) * (int64_t)((uint64_t)1u << (32u - c->pos_frac[0]));
-    ref->y_q32_m = c->y0_q32_m + (int64_t)horner6(c->pos[1], t) * (int64_t)((uint64_t)1u << (32u - c->pos_frac[1]));
+    /* pos_shl <= 16: the offsets scale up to Q32 (m) */
+    ref->x_q32_m = c->x0_q32_m + (int64_t)horner6(c->pos[0], t) * ((int64_t)1 << c->pos_shl[0]);
+    ref->y_q32_m = c->y0_q32_m + (int64_t)horner6(c->pos[1], t) * ((int64_t)1 << c->pos_shl[1]);
     ref->psi = m.psi;
     ref->vx_q24_m_s = m.vx_q24_m_s;
     ref->vy_q24_m_s = m.vy_q24_m_s;
@@ -505,13 +950,17 @@ static void eval_full(const mec_traj_coef_t *c, int32_t t, mec_traj_ref_t *ref)
 void mec_traj_eval(const mec_traj_t *traj, mec_traj_ref_t *ref)
 {
     const mec_traj_coef_t *c = active(traj);
-    eval_full(c, eval_v(c, traj->elapsed_us), ref);
+    tpoint_t t;
+    eval_point(c, traj->elapsed_us, &t);
+    eval_full(c, &t, ref);
 }
 
 void mec_traj_eval_motion(const mec_traj_t *traj, mec_traj_motion_t *motion)
 {
     const mec_traj_coef_t *c = active(traj);
-    eval_motion(c, eval_v(c, traj->elapsed_us), motion);
+    tpoint_t t;
+    eval_point(c, traj->elapsed_us, &t);
+    eval_motion(c, &t, motion);
 }
 
 mec_status_t mec_traj_eval_at(const mec_traj_t *traj, uint32_t index, uint32_t elapsed_us, mec_traj_ref_t *ref)
@@ -540,6 +989,10 @@ mec_status_t mec_traj_eval_at(const mec_traj_t *traj, uint32_t index, uint32_t e
     if ((c->duration_us != 0u) && (elapsed_us > c->duration_us)) {
         return MEC_ERR_ARG;
     }
-    eval_full(c, eval_v(c, elapsed_us), ref);
+    {
+        tpoint_t t;
+        eval_point(c, elapsed_us, &t);
+        eval_full(c, &t, ref);
+    }
     return MEC_OK;
 }

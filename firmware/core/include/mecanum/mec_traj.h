@@ -124,12 +124,26 @@ typedef struct mec_traj_coef {
     int32_t pos[3][6];               /* offset: sum pos[j] tau^j; m (x, y) and turns (psi) */
     int32_t vel[3][5];               /* velocity: sum vel[j] tau^j */
     int32_t acc[3][4];               /* acceleration: sum acc[j] tau^j */
-    uint32_t pos_frac[3];            /* fractional bits of pos[a][], vel[a][], acc[a][] */
-    uint32_t vel_frac[3];
-    uint32_t acc_frac[3];
-    uint32_t tau_mul;                /* tau_q30 = (elapsed_us * tau_mul) >> tau_shift */
-    uint32_t tau_shift;
-    uint32_t duration_us;
+    /* The formats, kept as the shifts the evaluation applies: pos[a][] has 32 - pos_shl[a]
+     * fractional bits (its sum times 2^pos_shl[a] is Q32), vel[a][] has 24 + vel_shr[a] (its sum
+     * rounded by 2^vel_shr[a] is Q24), acc[a][] has 20 + acc_shr[a] (rounded by 2^acc_shr[a] to
+     * Q20); see enum mec_traj_frac for their ranges. */
+    uint32_t pos_shl[3];             /* [0, 32 - MEC_TRAJ_FRAC_POS_MIN] (psi: _PSI_MIN) */
+    uint32_t vel_shr[3];             /* [0, MEC_TRAJ_FRAC_VEL_MAX - 24] */
+    uint32_t acc_shr[3];             /* [0, MEC_TRAJ_FRAC_ACC_MAX - 20] */
+    /* tau_q30 = round(elapsed_us tau_mul / 2^(32 - tau_shl)), formed as the high word of
+     * (elapsed_us << tau_shl) tau_mul + 2^31: duration_us < 2^(32 - tau_shl), so the shifted
+     * time fits 32 bits. Both zero for the hold state. */
+    uint32_t tau_mul;                /* (2^30, 2^31] */
+    uint32_t duration_us;            /* 0 for the hold state */
+    uint16_t tau_shl;                /* [5, 22] */
+    /* 1: the constant terms vel[a][0] and acc[a][0] include the rounding half of their output,
+     * 2^(vel_shr[a] - 1) and 2^(acc_shr[a] - 1) (none for a zero shift), so that the output is
+     * the polynomial's value shifted right (a floor); set when the value plus that half stays
+     * below 2^31 for every polynomial of the segment. 0: they do not, and the output is the
+     * value rounded by the shift. The same outputs either way. (Two 16-bit fields, so that
+     * the struct has no padding: copies are the same bytes on every target.) */
+    uint16_t rounded;
 } mec_traj_coef_t;
 
 /*
@@ -144,6 +158,8 @@ typedef struct mec_traj {
     uint64_t time_us;          /* time since the start of the trajectory */
     mec_traj_point_t first;    /* start state of the trajectory (wire units) */
     mec_traj_point_t start;    /* start state of the active segment; the final state when finished */
+    uint32_t seg_duration_us;  /* duration of the active segment, 0 when finished (a copy of its
+                                * coefficients' duration_us, so that a step reads it directly) */
     const mec_traj_coef_t *cache; /* per-segment coefficients (mec_traj_load_cached), or NULL */
     mec_traj_coef_t coef;      /* the active segment's coefficients when there is no cache */
 } mec_traj_t;
@@ -203,7 +219,8 @@ void mec_traj_eval(const mec_traj_t *traj, mec_traj_ref_t *ref);
 /*
  * The per-tick part of mec_traj_eval: heading, velocities and accelerations at the current
  * time, the same bits as the corresponding fields of mec_traj_eval; the positions x, y are not
- * evaluated. Cannot fail. Cost: 27 Horner steps, six shifts, no division. Reentrant, ISR-safe.
+ * evaluated. Cannot fail. Cost: 26 Horner steps, seven shifts, no division (about 102
+ * instructions on Cortex-M3, 77 on Cortex-M4, 580 on Cortex-M0+). Reentrant, ISR-safe.
  */
 void mec_traj_eval_motion(const mec_traj_t *traj, mec_traj_motion_t *motion);
 
