@@ -554,6 +554,220 @@ static void test_exact_arc(void **state)
     assert_true(fabs(heading_err(&o, rp.psi)) < 1e-8);
 }
 
+/* ---- edges of the step's bounds, on hand-set gains ----------------------------------------- */
+
+/* A kit odometer (32-bit counters) at the pose start with every gain zero, so that a test
+ * sets exactly the gains it needs (gain rows: value = sum d_i (hi_i 2^32 + lo_i), Q64). */
+static void start_bare(mec_odom_t *o, int exact, const mec_pose_t *start)
+{
+    mec_robot_params_t p;
+    mec_geom_t g;
+    const uint32_t zero[4] = {0u, 0u, 0u, 0u};
+    robot_kit(&p);
+    p.odom_integration = exact ? MEC_ODOM_EXACT : MEC_ODOM_MIDPOINT;
+    start_robot(&p, &g, o, start, zero);
+    memset(o->disp, 0, sizeof o->disp);
+    memset(&o->turn, 0, sizeof o->turn);
+    memset(&o->slip, 0, sizeof o->slip);
+}
+
+/* One step of the deltas d from a copy of *o0 (reset at zero counts); the copy in *o. */
+static mec_status_t step_from(const mec_odom_t *o0, mec_odom_t *o, int32_t d0, int32_t d1,
+                              int32_t d2, int32_t d3)
+{
+    const uint32_t c[4] = {(uint32_t)d0, (uint32_t)d1, (uint32_t)d2, (uint32_t)d3};
+    *o = *o0;
+    return mec_odom_update(o, c);
+}
+
+static void test_step_limit_edges(void **state)
+{
+    /* the body displacement of one step: accepted in [-(2^31 - 1), 2^31 - 1] Q32 m after the
+     * rounding (ties up), refused outside, whether the value fits 32 bits or not */
+    const mec_pose_t start = make_pose(0.0, 0.0, 0.0);
+    mec_odom_t o0;
+    mec_odom_t o;
+    int row;
+    (void)state;
+    for (row = 0; row < 2; row++) {
+        mec_odom_gain_row_t *gr;
+        int64_t got;
+        start_bare(&o0, 0, &start);
+        gr = &o0.disp[row];
+        gr->hi[0] = 128; /* 2^-25 m per count: 2^24 counts are 2^31 Q32 m */
+        gr->hi[1] = 1;
+        gr->lo[2] = INT32_MAX; /* just under half a unit */
+        gr->lo[3] = INT32_MIN; /* minus half a unit per count */
+        assert_int_equal(step_from(&o0, &o, 16777216, -1, 0, 0), MEC_OK);
+        got = row ? o.pose.y_q32_m : o.pose.x_q32_m; /* heading 0: the world step is the body step */
+        assert_int_equal(got, INT32_MAX);
+        assert_int_equal(step_from(&o0, &o, 16777216, 0, 0, 0), MEC_ERR_ODOM_STEP);
+        assert_int_equal(step_from(&o0, &o, -16777216, 1, 0, 0), MEC_OK);
+        got = row ? o.pose.y_q32_m : o.pose.x_q32_m;
+        assert_int_equal(got, -(int64_t)INT32_MAX);
+        assert_int_equal(step_from(&o0, &o, -16777216, 0, 0, 0), MEC_ERR_ODOM_STEP); /* -2^31 */
+        /* rounding at the edge: 2^31 - 1 + (2^31 - 1) / 2^32 rounds down, + 1/2 rounds up */
+        assert_int_equal(step_from(&o0, &o, 16777216, -1, 1, 0), MEC_OK);
+        assert_int_equal(step_from(&o0, &o, 16777216, -1, 0, -1), MEC_ERR_ODOM_STEP);
+        assert_int_equal(o.fault_count, 1u);
+        assert_int_equal(o.pose.x_q32_m, 0);
+        assert_int_equal(o.pose.y_q32_m, 0);
+        /* values whose low 32 bits look small: 2^32 and 2^32 + 5 Q32 m, and far beyond */
+        gr->hi[2] = 256;
+        assert_int_equal(step_from(&o0, &o, 0, 0, 16777216, 0), MEC_ERR_ODOM_STEP);
+        assert_int_equal(step_from(&o0, &o, 0, 5, 16777216, 0), MEC_ERR_ODOM_STEP);
+        gr->hi[2] = INT32_MAX;
+        assert_int_equal(step_from(&o0, &o, 0, 0, -16777216, 0), MEC_ERR_ODOM_STEP);
+    }
+}
+
+static void test_turn_limit_edges(void **state)
+{
+    /* the heading change D of one step (2^-64 turn): accepted for |D| <= 2^61 (1/8 turn),
+     * refused beyond, also where D's upper part does not fit 32 bits and its 64-bit form
+     * wraps to a small value (D = 2^64) */
+    const mec_pose_t start = make_pose(0.0, 0.0, 0.0);
+    mec_odom_t o0;
+    mec_odom_t o;
+    (void)state;
+    start_bare(&o0, 0, &start);
+    o0.turn.hi[0] = 32; /* 2^24 counts: D = 2^29 2^32 = 2^61 */
+    o0.turn.lo[1] = 1;
+    assert_int_equal(step_from(&o0, &o, 16777216, 0, 0, 0), MEC_OK);
+    assert_true(o.pose.heading == (uint64_t)1u << 61);
+    assert_int_equal(step_from(&o0, &o, 16777216, 1, 0, 0), MEC_ERR_ODOM_STEP);
+    assert_int_equal(step_from(&o0, &o, -16777216, 0, 0, 0), MEC_OK);
+    assert_true(o.pose.heading == (uint64_t)0u - ((uint64_t)1u << 61));
+    assert_int_equal(step_from(&o0, &o, -16777216, -1, 0, 0), MEC_ERR_ODOM_STEP);
+    assert_int_equal(step_from(&o0, &o, 16777216, -1, 0, 0), MEC_OK);
+    o0.turn.hi[2] = 256; /* D = 2^64: 0 modulo 2^64 */
+    assert_int_equal(step_from(&o0, &o, 0, 0, 16777216, 0), MEC_ERR_ODOM_STEP);
+    assert_true(o.pose.heading == 0u);
+    o0.turn.hi[2] = 128; /* D = 2^63, and 2^63 - 2^61 (upper part 2^31 - 2^29) */
+    assert_int_equal(step_from(&o0, &o, 0, 0, 16777216, 0), MEC_ERR_ODOM_STEP);
+    assert_int_equal(step_from(&o0, &o, -16777216, 0, 16777216, 0), MEC_ERR_ODOM_STEP);
+    o0.turn.hi[2] = -128; /* D = -2^63 and -2^63 - 2^32 */
+    assert_int_equal(step_from(&o0, &o, 0, 0, 16777216, 0), MEC_ERR_ODOM_STEP);
+    o0.turn.hi[3] = -1;
+    assert_int_equal(step_from(&o0, &o, 0, 0, 16777216, 1), MEC_ERR_ODOM_STEP);
+}
+
+static void test_exact_arc_at_the_limits(void **state)
+{
+    /* the arc factor at the largest heading change (1/8 turn) with the largest body step, at
+     * the edge of its internal bounds, against the closed form */
+    const mec_pose_t start = make_pose(0.0, 0.0, 0.0);
+    mec_odom_t o0;
+    mec_odom_t o;
+    int sign;
+    (void)state;
+    for (sign = -1; sign <= 1; sign += 2) {
+        const double dpsi = sign * 2.0 * PI / 8.0;
+        const double u2 = dpsi * dpsi / 4.0;
+        const double f = 1.0 - u2 / 6.0 * (1.0 - u2 / 20.0); /* the series the core evaluates */
+        const double b = (double)INT32_MAX / TWO32; /* m, both axes */
+        const double x = f * (b * cos(dpsi / 2.0) - b * sin(dpsi / 2.0));
+        const double y = f * (b * sin(dpsi / 2.0) + b * cos(dpsi / 2.0));
+        start_bare(&o0, 1, &start);
+        o0.disp[0].hi[0] = 128;
+        o0.disp[0].hi[1] = 1;
+        o0.disp[1].hi[0] = 128;
+        o0.disp[1].hi[1] = 1;
+        o0.turn.hi[0] = 32;
+        assert_int_equal(step_from(&o0, &o, sign * 16777216, -sign, 0, 0), MEC_OK);
+        /* the heading is exactly +-1/8 turn; the position within the roundings (a few 2^-30
+         * relative) and the sin/cos error (1e-8) of the series' value, which is itself within
+         * 1e-6 relative of sin(u)/u there */
+        assert_true(o.pose.heading == (sign > 0 ? (uint64_t)1u << 61 : (uint64_t)0u - ((uint64_t)1u << 61)));
+        assert_true(fabs(pose_x_m(&o) - sign * x) < 3e-8);
+        assert_true(fabs(pose_y_m(&o) - sign * y) < 3e-8);
+        assert_true(fabs(f - sin(dpsi / 2.0) / (dpsi / 2.0)) < 1e-6);
+    }
+}
+
+static void test_pose_saturates(void **state)
+{
+    /* the position saturates at the ends of int64_t instead of wrapping; up to them it is exact */
+    mec_pose_t start = make_pose(0.0, 0.0, 0.0);
+    mec_odom_t o0;
+    mec_odom_t o;
+    (void)state;
+    start.x_q32_m = INT64_MAX - 10;
+    start.y_q32_m = INT64_MIN + 10;
+    start_bare(&o0, 0, &start);
+    o0.disp[0].hi[0] = 1; /* dx = d0, dy = d1 in Q32 m at heading 0 */
+    o0.disp[1].hi[1] = 1;
+    assert_int_equal(step_from(&o0, &o, 10, -10, 0, 0), MEC_OK);
+    assert_true(o.pose.x_q32_m == INT64_MAX);
+    assert_true(o.pose.y_q32_m == INT64_MIN);
+    assert_int_equal(step_from(&o0, &o, 11, -11, 0, 0), MEC_OK);
+    assert_true(o.pose.x_q32_m == INT64_MAX);
+    assert_true(o.pose.y_q32_m == INT64_MIN);
+    assert_int_equal(step_from(&o0, &o, 16777216, -16777216, 0, 0), MEC_OK);
+    assert_true(o.pose.x_q32_m == INT64_MAX);
+    assert_true(o.pose.y_q32_m == INT64_MIN);
+    /* towards the inside nothing saturates */
+    assert_int_equal(step_from(&o0, &o, -16777216, 16777216, 0, 0), MEC_OK);
+    assert_true(o.pose.x_q32_m == INT64_MAX - 10 - 16777216);
+    assert_true(o.pose.y_q32_m == INT64_MIN + 10 + 16777216);
+    /* from the other ends */
+    start.x_q32_m = INT64_MIN;
+    start.y_q32_m = INT64_MAX;
+    assert_int_equal(mec_odom_reset(&o0, &start, (const uint32_t[4]){0u, 0u, 0u, 0u}), MEC_OK);
+    assert_int_equal(step_from(&o0, &o, -1, 1, 0, 0), MEC_OK);
+    assert_true(o.pose.x_q32_m == INT64_MIN);
+    assert_true(o.pose.y_q32_m == INT64_MAX);
+    assert_int_equal(step_from(&o0, &o, 5, -5, 0, 0), MEC_OK);
+    assert_true(o.pose.x_q32_m == INT64_MIN + 5);
+    assert_true(o.pose.y_q32_m == INT64_MAX - 5);
+}
+
+/* round(x / 2^n), ties up, for any sign (without shifting a negative value) */
+static int64_t round_pow2(int64_t x, int n)
+{
+    const int64_t q = (int64_t)1 << n;
+    const int64_t y = x + q / 2;
+    return (y >= 0) ? y / q : -((-y + q - 1) / q);
+}
+
+static int32_t sat32(int64_t x)
+{
+    return (x > INT32_MAX) ? INT32_MAX : (x < INT32_MIN) ? INT32_MIN : (int32_t)x;
+}
+
+static void test_velocity_recomputed_from_the_deltas(void **state)
+{
+    /* the velocity comes from the stored deltas and the gains now: the step's own values,
+     * and after a gain change that makes the displacement exceed 32 bits, saturated */
+    const mec_pose_t start = make_pose(0.0, 0.0, 0.0);
+    mec_odom_t o0;
+    mec_odom_t o;
+    int32_t vel[3];
+    (void)state;
+    start_bare(&o0, 0, &start);
+    o0.disp[0].hi[0] = 128;
+    o0.disp[0].hi[1] = 1;
+    o0.turn.hi[0] = 32;
+    assert_int_equal(step_from(&o0, &o, 16777216, -1, 0, 0), MEC_OK);
+    mec_odom_velocity(&o, vel);
+    /* round((2^31 - 1) inv_period_q16 / 2^24) and the heading rate of 2^61 (1/8 turn) */
+    assert_int_equal(vel[0], sat32(round_pow2((int64_t)INT32_MAX * o.inv_period_q16, 24)));
+    assert_int_equal(vel[1], 0);
+    assert_int_equal(vel[2], sat32(round_pow2((int64_t)536870912 * o.two_pi_inv_period_q15, 23)));
+    o.disp[0].hi[0] = 256; /* the recomputed displacement is now 2^32 - 1 */
+    o.disp[1].hi[0] = -256;
+    mec_odom_velocity(&o, vel);
+    assert_int_equal(vel[0], sat32(round_pow2((int64_t)INT32_MAX * o.inv_period_q16, 24)));
+    assert_int_equal(vel[1], sat32(round_pow2((int64_t)INT32_MIN * o.inv_period_q16, 24)));
+    /* after a reset, everything is zero */
+    assert_int_equal(mec_odom_reset(&o, &start, (const uint32_t[4]){0u, 0u, 0u, 0u}), MEC_OK);
+    mec_odom_velocity(&o, vel);
+    assert_int_equal(vel[0], 0);
+    assert_int_equal(vel[1], 0);
+    assert_int_equal(vel[2], 0);
+    assert_int_equal(mec_odom_slip(&o), 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -563,6 +777,11 @@ int main(void)
         cmocka_unit_test(test_velocity_and_slip),
         cmocka_unit_test(test_large_deltas),
         cmocka_unit_test(test_exact_arc),
+        cmocka_unit_test(test_step_limit_edges),
+        cmocka_unit_test(test_turn_limit_edges),
+        cmocka_unit_test(test_exact_arc_at_the_limits),
+        cmocka_unit_test(test_pose_saturates),
+        cmocka_unit_test(test_velocity_recomputed_from_the_deltas),
         cmocka_unit_test(test_one_hour_random_drive),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -79,13 +79,10 @@ typedef struct mec_odom {
     mec_pose_t pose;
     uint32_t last_counts[MEC_WHEELS]; /* raw counter values at the last step */
     uint32_t fault_count;            /* monotonic: refused steps (MEC_ERR_ODOM_*) since reset */
-    /* the last successful step, from which mec_odom_velocity and mec_odom_slip compute the
-     * step's body velocity and slip residual on request (they are telemetry, not needed by
-     * the control tick) */
-    int32_t step_delta[MEC_WHEELS];  /* count deltas of the step */
-    int32_t step_body_q32_m[2];      /* body displacement (dx_b, dy_b), Q31.32 m, before the arc factor */
-    int64_t step_turn_q64;           /* heading change, 2^-64 turn */
-    int64_t step_q32_m[2];           /* world displacement of the step, Q31.32 m */
+    /* the count deltas of the last successful step (zero after mec_odom_reset): everything
+     * mec_odom_velocity and mec_odom_slip need to compute the step's body velocity and slip
+     * residual on request with the gains above (telemetry, not needed by the control tick) */
+    int32_t step_delta[MEC_WHEELS];
 } mec_odom_t;
 
 /*
@@ -129,13 +126,14 @@ mec_status_t mec_odom_reset(mec_odom_t *odom, const mec_pose_t *pose,
  * On MEC_ERR_ODOM_* the pose and outputs are unchanged, the reference counters take the new
  * values (so one glitch loses one step instead of every later one) and fault_count increments.
  *
+ * The step limits, exactly: refused when a body displacement rounded to Q31.32 m is outside
+ * +-MEC_ODOM_MAX_STEP_Q32_M, or when the heading change exceeds MEC_ODOM_MAX_STEP_BANGLE 2^32
+ * in 2^-64 turn (1/8 turn) in magnitude.
  * The step's body velocity and slip residual are not computed here: mec_odom_velocity and
- * mec_odom_slip give them from the stored step on request.
- * Cost: 28 signed 32x32->64 multiplies (5 more with MEC_ODOM_EXACT), one sin/cos, no
+ * mec_odom_slip give them from the stored count deltas on request.
+ * Cost: 28 signed 32x32->64 multiplies (7 more with MEC_ODOM_EXACT), one sin/cos, no
  * division, no loop; constant time. Counted in emulation (docs/firmware-core.md, "Cost of
- * one tick"). The "step" limit on the heading is
- * checked first on the upper half of the change, so steps between 1/8 and 1/4 turn may be
- * refused by either check: both give MEC_ERR_ODOM_STEP.
+ * one tick").
  * May be called from an interrupt if nothing else uses *odom meanwhile.
  */
 mec_status_t mec_odom_update(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]);
@@ -153,8 +151,11 @@ mec_status_t mec_odom_refuse(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
  * Body velocity over the last successful step, Q7.24 m/s and rad/s: the Q32 body displacement
  * (before the arc factor) times inv_period_q16 and the Q64 heading change times
  * two_pi_inv_period_q15 (error below 1.2e-10 m / period + 8e-7 relative: 1.2e-7 m/s and
- * 1e-8 rad/s at 1 kHz); zero after mec_odom_reset. Cannot fail (odom non-NULL). Cost: three
- * products; for telemetry. Reentrant.
+ * 1e-8 rad/s at 1 kHz); zero after mec_odom_reset. The displacement and the heading change
+ * are recomputed from the stored count deltas, the same values as in the step; if the gains
+ * changed since (mec_odom_configure), they are the deltas under the new gains, the
+ * displacement saturated to 32 bits. Cannot fail (odom non-NULL). Cost: the step's 24
+ * products plus three; for telemetry. Reentrant.
  */
 void mec_odom_velocity(const mec_odom_t *odom, int32_t vel_q24[MEC_DOF]);
 
@@ -162,7 +163,8 @@ void mec_odom_velocity(const mec_odom_t *odom, int32_t vel_q24[MEC_DOF]);
  * Slip residual of the last successful step, n . phi_dot with phi_dot = dphi / period, Q15.16
  * rad/s, from the exact per-count gains (one rounding); zero after mec_odom_reset. Per step it
  * is quantised: one count of one wheel in one period is |n_i| 2 pi / (cpr period) (the control
- * tick's slip flag uses a filtered residual, mec_control.h). Cannot fail (odom non-NULL).
+ * tick's slip flag uses a filtered residual, mec_control.h). Like mec_odom_velocity, it uses
+ * the gains of the last mec_odom_configure. Cannot fail (odom non-NULL).
  * Cost: eight products; for telemetry. Reentrant.
  */
 int32_t mec_odom_slip(const mec_odom_t *odom);
