@@ -43,11 +43,15 @@ B4_OPT_COMMON := -ffunction-sections -fdata-sections -fno-common -fstack-usage -
 B4_OPT_CORE ?= -O2
 B4_OPT ?= -Os
 B4_CFLAGS = $(FW_WARN) $(B4_CPU) $(B4_OPT) $(B4_OPT_COMMON) $(B4_DEFS) $(B4_INC)
-B4_CFLAGS_CORE = $(FW_WARN) $(B4_CPU) $(B4_OPT_CORE) $(B4_OPT_COMMON) $(B4_DEFS) $(B4_INC)
+# MEC_CORE_SETUP_FOR_SIZE: the set-up and telemetry functions inside the tick's files are built
+# for size too (MEC_SETUP_FN, src/mec_ctl_fast.h); what the tick runs stays at -O2.
+B4_CFLAGS_CORE = $(FW_WARN) $(B4_CPU) $(B4_OPT_CORE) $(B4_OPT_COMMON) -DMEC_CORE_SETUP_FOR_SIZE $(B4_DEFS) $(B4_INC)
 # Core files that only run when parameters change or a trajectory arrives (geometry, its wide
-# arithmetic, the parameter table, the upload session), never in the tick: built for size like
-# the rest. Integer code without undefined behaviour gives the same results at any -O level.
-B4_CORE_SETUP_SRCS := $(addprefix $(ROOT)/firmware/core/src/,mec_geometry.c mec_geom_wide.c mec_params.c mec_upload.c)
+# arithmetic, the parameter table, the upload session), never in the tick, and the out-of-line
+# saturating helpers (mec_fix.c: the core inlines its own copies, MEC_FIX_INLINE; only the
+# application and the transport call these): built for size like the rest. Integer code
+# without undefined behaviour gives the same results at any -O level.
+B4_CORE_SETUP_SRCS := $(addprefix $(ROOT)/firmware/core/src/,mec_geometry.c mec_geom_wide.c mec_params.c mec_upload.c mec_fix.c)
 B4_CFLAGS_STARTUP = $(filter-out -pedantic,$(FW_WARN)) $(B4_CPU) $(B4_OPT) $(B4_OPT_COMMON) -fno-tree-loop-distribute-patterns \
                      $(B4_DEFS) $(B4_INC)
 

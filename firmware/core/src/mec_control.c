@@ -12,7 +12,7 @@
 
 /* ---- set-up ------------------------------------------------------------------------------- */
 
-mec_status_t mec_control_init(mec_ctl_t *ctl, const mec_robot_params_t *params, const mec_pose_t *pose,
+MEC_SETUP_FN mec_status_t mec_control_init(mec_ctl_t *ctl, const mec_robot_params_t *params, const mec_pose_t *pose,
                               const uint32_t counts[MEC_WHEELS])
 {
     mec_ctl_t c = {0};
@@ -38,7 +38,7 @@ mec_status_t mec_control_init(mec_ctl_t *ctl, const mec_robot_params_t *params, 
     return MEC_OK;
 }
 
-mec_status_t mec_control_set_params(mec_ctl_t *ctl, const mec_robot_params_t *params)
+MEC_SETUP_FN mec_status_t mec_control_set_params(mec_ctl_t *ctl, const mec_robot_params_t *params)
 {
     mec_geom_t g;
     mec_odom_t o;
@@ -62,7 +62,7 @@ mec_status_t mec_control_set_params(mec_ctl_t *ctl, const mec_robot_params_t *pa
     return MEC_OK;
 }
 
-mec_status_t mec_control_start(mec_ctl_t *ctl, const mec_traj_point_t *start, const mec_traj_segment_t *segs,
+MEC_SETUP_FN mec_status_t mec_control_start(mec_ctl_t *ctl, const mec_traj_point_t *start, const mec_traj_segment_t *segs,
                                uint32_t count, uint32_t *bad_index)
 {
     mec_status_t st;
@@ -82,7 +82,7 @@ mec_status_t mec_control_start(mec_ctl_t *ctl, const mec_traj_point_t *start, co
     return MEC_OK;
 }
 
-mec_status_t mec_control_start_cached(mec_ctl_t *ctl, const mec_traj_point_t *start, const mec_traj_segment_t *segs,
+MEC_SETUP_FN mec_status_t mec_control_start_cached(mec_ctl_t *ctl, const mec_traj_point_t *start, const mec_traj_segment_t *segs,
                                       uint32_t count, mec_traj_coef_t *cache, uint32_t *bad_index)
 {
     mec_status_t st;
@@ -102,7 +102,7 @@ mec_status_t mec_control_start_cached(mec_ctl_t *ctl, const mec_traj_point_t *st
     return MEC_OK;
 }
 
-void mec_control_stop(mec_ctl_t *ctl)
+MEC_SETUP_FN void mec_control_stop(mec_ctl_t *ctl)
 {
     int i;
     for (i = 0; i < MEC_WHEELS; ++i) {
@@ -342,7 +342,6 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
             int32_t torque_q20[MEC_WHEELS];
             mec_alloc_torques(g, &nu, &acc, torque_q20);
             mec_alloc_voltages(g, torque_q20, out->rate_ref_q16, out->volt_ff_q16);
-            MEC_CTL_UNROLL_WHEELS
             for (i = 0; i < MEC_WHEELS; ++i) {
                 /* as mec_alloc_ff_voltages: within +-2^29 (8192 V) */
                 out->volt_ff_q16[i] = mec_ctl_clamp_bits(out->volt_ff_q16[i], 29u);
@@ -350,7 +349,6 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         }
     } else {
         ctl->ref_hold = ctl->odom.pose;
-        MEC_CTL_UNROLL_WHEELS
         for (i = 0; i < MEC_WHEELS; ++i) {
             out->rate_ref_q16[i] = 0;
             out->volt_ff_q16[i] = 0;
@@ -381,7 +379,6 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
             }
         }
     } else if (ctl->odom.counter_bits == 16u) {
-        MEC_CTL_UNROLL_WHEELS
         for (i = 0; i < MEC_WHEELS; ++i) {
             const int32_t d = mec_s32_from_u16((uint16_t)((in->enc_counts[i] - ctl->odom.last_counts[i]) & 0xFFFFu));
             const int32_t r = mec_ctl_clamp_bits(mec_ctl_sat32(mec_ctl_mul64(d, g->rate_per_count_q16)), 30u);
@@ -427,7 +424,6 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
     }
 
     if ((ctl->mode != MEC_CTL_RUN) || (st != MEC_OK)) {
-        MEC_CTL_UNROLL_WHEELS
         for (i = 0; i < MEC_WHEELS; ++i) {
             out->volt_q16[i] = 0;
         }
@@ -475,7 +471,7 @@ mec_status_t mec_control_reference(const mec_ctl_t *ctl, mec_traj_ref_t *ref)
     return MEC_ERR_STATE;
 }
 
-mec_status_t mec_control_snapshot(const mec_ctl_t *ctl, mec_ctl_snapshot_t *snap)
+MEC_SETUP_FN mec_status_t mec_control_snapshot(const mec_ctl_t *ctl, mec_ctl_snapshot_t *snap)
 {
     mec_ctl_snapshot_t s;
     mec_status_t st;

@@ -33,6 +33,17 @@
 #define MEC_CTL_UNROLL_WHEELS
 #endif
 
+/* Before a set-up or telemetry function in a file of the tick (trajectory loading, odometry
+ * configuration, controller start, snapshots): optimised for size where the build asks for it
+ * with MEC_CORE_SETUP_FOR_SIZE (the board images, which build the set-up-only files with -Os as
+ * well, to stay inside their flash). Nothing the tick runs every period is marked. The same
+ * results either way: integer code without undefined behaviour. */
+#if defined(__GNUC__) && defined(MEC_CORE_SETUP_FOR_SIZE)
+#define MEC_SETUP_FN __attribute__((cold))
+#else
+#define MEC_SETUP_FN
+#endif
+
 /* floor(x / 2^16): mec_asr_s32(x, 16), one ASRS on ARMv6-M, where gcc keeps the portable
  * form's branch */
 static inline int32_t mec_ctl_asr16(int32_t x)

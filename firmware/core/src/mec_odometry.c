@@ -23,7 +23,7 @@ typedef struct mec_odom_u128 {
     uint64_t lo;
 } mec_odom_u128_t;
 
-static mec_odom_u128_t mec_odom_mul_u64(uint64_t a, uint64_t b)
+MEC_SETUP_FN static mec_odom_u128_t mec_odom_mul_u64(uint64_t a, uint64_t b)
 {
     const uint64_t a0 = a & 0xFFFFFFFFu;
     const uint64_t a1 = a >> 32;
@@ -41,7 +41,7 @@ static mec_odom_u128_t mec_odom_mul_u64(uint64_t a, uint64_t b)
 }
 
 /* Truncating division by a nonzero 32-bit divisor, one 32-bit digit at a time. */
-static mec_odom_u128_t mec_odom_div_u32(mec_odom_u128_t x, uint32_t d)
+MEC_SETUP_FN static mec_odom_u128_t mec_odom_div_u32(mec_odom_u128_t x, uint32_t d)
 {
     uint32_t digits[4];
     uint64_t rem = 0u;
@@ -61,7 +61,7 @@ static mec_odom_u128_t mec_odom_div_u32(mec_odom_u128_t x, uint32_t d)
 }
 
 /* round(x / 2^s) for 1 <= s <= 127, into *out; returns 0 if the result is 2^63 or more. */
-static int mec_odom_rshr_u128(mec_odom_u128_t x, uint32_t s, uint64_t *out)
+MEC_SETUP_FN static int mec_odom_rshr_u128(mec_odom_u128_t x, uint32_t s, uint64_t *out)
 {
     uint64_t q;
     uint64_t hi_rest;
@@ -86,7 +86,7 @@ static int mec_odom_rshr_u128(mec_odom_u128_t x, uint32_t s, uint64_t *out)
  * row[i] = coef[i] * mult / (div1 * div2) in Q(to_frac), from coef in Q(coef_frac) and mult in
  * Q(mult_frac), coef_frac + mult_frac > to_frac. Returns 0 if an entry does not fit int64_t.
  */
-static int mec_odom_make_row(const int64_t coef[MEC_WHEELS], uint32_t coef_frac, uint64_t mult,
+MEC_SETUP_FN static int mec_odom_make_row(const int64_t coef[MEC_WHEELS], uint32_t coef_frac, uint64_t mult,
                              uint32_t mult_frac, uint32_t div1, uint32_t div2, uint32_t to_frac,
                              mec_odom_gain_row_t *row)
 {
@@ -122,7 +122,7 @@ static int mec_odom_make_row(const int64_t coef[MEC_WHEELS], uint32_t coef_frac,
 static const uint64_t MEC_ODOM_TWO_PI_Q60 = 7244019458077122842u;
 static const uint64_t MEC_ODOM_TWO_PI_E6_Q40 = 6908435304715273707u;
 
-mec_status_t mec_odom_configure(mec_odom_t *odom, const mec_robot_params_t *params,
+MEC_SETUP_FN mec_status_t mec_odom_configure(mec_odom_t *odom, const mec_robot_params_t *params,
                                 const mec_geom_t *geom)
 {
     mec_odom_t next;
@@ -178,7 +178,7 @@ mec_status_t mec_odom_configure(mec_odom_t *odom, const mec_robot_params_t *para
     return MEC_OK;
 }
 
-mec_status_t mec_odom_reset(mec_odom_t *odom, const mec_pose_t *pose,
+MEC_SETUP_FN mec_status_t mec_odom_reset(mec_odom_t *odom, const mec_pose_t *pose,
                             const uint32_t counts[MEC_WHEELS])
 {
     size_t i;
@@ -590,7 +590,7 @@ static int mec_odom_small(const int32_t d[MEC_WHEELS])
     return small;
 }
 
-void mec_odom_velocity(const mec_odom_t *odom, int32_t vel_q24[MEC_DOF])
+MEC_SETUP_FN void mec_odom_velocity(const mec_odom_t *odom, int32_t vel_q24[MEC_DOF])
 {
     /* the step's body displacement and heading change, recomputed from its deltas: the same
      * values as in the step (saturated only if the gains changed since, mec_odom_configure) */
@@ -612,7 +612,7 @@ void mec_odom_velocity(const mec_odom_t *odom, int32_t vel_q24[MEC_DOF])
     }
 }
 
-int32_t mec_odom_slip(const mec_odom_t *odom)
+MEC_SETUP_FN int32_t mec_odom_slip(const mec_odom_t *odom)
 {
     /* Q48 to Q16 */
     return mec_ctl_sat32(mec_odom_dot_q_minus32(&odom->slip, odom->step_delta,

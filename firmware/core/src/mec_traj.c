@@ -26,7 +26,7 @@ typedef mec_geom_i128_t wide_t;
 
 /* ---- segment coefficients ------------------------------------------------------------------- */
 
-static int point_in_range(const mec_traj_point_t *p)
+MEC_SETUP_FN static int point_in_range(const mec_traj_point_t *p)
 {
     const int64_t lim[9] = {MEC_TRAJ_POS_MAX_UM, MEC_TRAJ_POS_MAX_UM, INT64_MAX,
                             MEC_TRAJ_VEL_MAX_UM_S, MEC_TRAJ_VEL_MAX_UM_S, MEC_TRAJ_OMEGA_MAX_URAD_S,
@@ -57,7 +57,7 @@ static wide_t wmac(wide_t acc, wide_t x, int64_t k)
  * to the largest f <= fmax (and >= fmin) whose sum of |c_j| (each rounding adds at most one)
  * stays below 2^31. Returns 0 if impossible.
  */
-static int poly_out(const wide_t *num, const int64_t *k, int n, uint32_t sh, wide_t den, uint32_t fmax,
+MEC_SETUP_FN static int poly_out(const wide_t *num, const int64_t *k, int n, uint32_t sh, wide_t den, uint32_t fmax,
                     uint32_t fmin, int32_t *out, uint32_t *frac)
 {
     int64_t c[6];
@@ -92,7 +92,7 @@ static int poly_out(const wide_t *num, const int64_t *k, int n, uint32_t sh, wid
  * In place: the coefficients of q(u) = 2^(n-1) p((u + 1) / 2), u = 2 tau - 1 in [-1, 1]:
  * D_k = sum_{j >= k} c_j binom(j, k) 2^(n-1-j). Exact in integers.
  */
-static void centre_poly(wide_t *c, int n)
+MEC_SETUP_FN static void centre_poly(wide_t *c, int n)
 {
     static const int64_t binom[6][6] = {{1, 0, 0, 0, 0, 0}, {1, 1, 0, 0, 0, 0}, {1, 2, 1, 0, 0, 0},
                                         {1, 3, 3, 1, 0, 0}, {1, 4, 6, 4, 1, 0}, {1, 5, 10, 10, 5, 1}};
@@ -115,7 +115,7 @@ static void centre_poly(wide_t *c, int n)
  * The position unit is m or turns: pos = C * pos_k * 2^(pos_sh + f - 32) / pos_den gives Q(f)
  * at pos_sh chosen for f = 32. Velocity and acceleration are per second and second^2.
  */
-static int axis_coef(int64_t p0, int64_t v0, int64_t a0, int64_t p1, int64_t v1, int64_t a1, int64_t t_us,
+MEC_SETUP_FN static int axis_coef(int64_t p0, int64_t v0, int64_t a0, int64_t p1, int64_t v1, int64_t a1, int64_t t_us,
                      int64_t pos_k, uint32_t pos_sh, wide_t pos_den, uint32_t pos_fmin, mec_traj_coef_t *co, int ax)
 {
     const int64_t e6 = 1000000;
@@ -201,7 +201,7 @@ static int axis_coef(int64_t p0, int64_t v0, int64_t a0, int64_t p1, int64_t v1,
 #if defined(__GNUC__)
 __attribute__((noinline))
 #endif
-static int fold_fits(const int32_t *e, int len, uint32_t n)
+MEC_SETUP_FN static int fold_fits(const int32_t *e, int len, uint32_t n)
 {
     uint64_t b = 2u + ((n > 0u) ? ((uint64_t)1u << n) : 0u);
     int j;
@@ -213,7 +213,7 @@ static int fold_fits(const int32_t *e, int len, uint32_t n)
 }
 
 /* Folds the rounding halves into the constant terms when every polynomial allows it. */
-static void fold_rounding(mec_traj_coef_t *c)
+MEC_SETUP_FN static void fold_rounding(mec_traj_coef_t *c)
 {
     int a;
     c->rounded = 0u;
@@ -230,7 +230,7 @@ static void fold_rounding(mec_traj_coef_t *c)
     c->rounded = 1u;
 }
 
-static uint32_t bit_length(uint32_t v)
+MEC_SETUP_FN static uint32_t bit_length(uint32_t v)
 {
     uint32_t n = 0u;
     while (v != 0u) {
@@ -242,7 +242,7 @@ static uint32_t bit_length(uint32_t v)
 
 static void coef_hold(const mec_traj_point_t *p, mec_traj_coef_t *c);
 
-mec_status_t mec_traj_segment_check(const mec_traj_point_t *from, const mec_traj_segment_t *seg,
+MEC_SETUP_FN mec_status_t mec_traj_segment_check(const mec_traj_point_t *from, const mec_traj_segment_t *seg,
                                     mec_traj_coef_t *coef)
 {
     const mec_traj_point_t *to;
@@ -290,7 +290,7 @@ mec_status_t mec_traj_segment_check(const mec_traj_point_t *from, const mec_traj
 }
 
 /* The coefficients of "stay at p": start position p, zero offsets, zero velocity. */
-static void coef_hold(const mec_traj_point_t *p, mec_traj_coef_t *c)
+MEC_SETUP_FN static void coef_hold(const mec_traj_point_t *p, mec_traj_coef_t *c)
 {
     int64_t q = 0;
     int j;
@@ -325,7 +325,7 @@ static void coef_hold(const mec_traj_point_t *p, mec_traj_coef_t *c)
 
 /* ---- loading and time --------------------------------------------------------------------- */
 
-static mec_status_t load(mec_traj_t *traj, const mec_traj_point_t *start, const mec_traj_segment_t *segs,
+MEC_SETUP_FN static mec_status_t load(mec_traj_t *traj, const mec_traj_point_t *start, const mec_traj_segment_t *segs,
                          uint32_t count, mec_traj_coef_t *cache, uint32_t *bad_index)
 {
     mec_traj_t t;
@@ -370,13 +370,13 @@ static mec_status_t load(mec_traj_t *traj, const mec_traj_point_t *start, const 
     return MEC_OK;
 }
 
-mec_status_t mec_traj_load(mec_traj_t *traj, const mec_traj_point_t *start,
+MEC_SETUP_FN mec_status_t mec_traj_load(mec_traj_t *traj, const mec_traj_point_t *start,
                            const mec_traj_segment_t *segs, uint32_t count, uint32_t *bad_index)
 {
     return load(traj, start, segs, count, NULL, bad_index);
 }
 
-mec_status_t mec_traj_load_cached(mec_traj_t *traj, const mec_traj_point_t *start,
+MEC_SETUP_FN mec_status_t mec_traj_load_cached(mec_traj_t *traj, const mec_traj_point_t *start,
                                   const mec_traj_segment_t *segs, uint32_t count,
                                   mec_traj_coef_t *cache, uint32_t *bad_index)
 {
@@ -445,7 +445,7 @@ uint32_t mec_traj_advance(mec_traj_t *traj, uint32_t dt_us)
     return advance_switch(traj, (uint64_t)elapsed_us + dt_us);
 }
 
-void mec_traj_seek(mec_traj_t *traj, uint64_t time_us)
+MEC_SETUP_FN void mec_traj_seek(mec_traj_t *traj, uint64_t time_us)
 {
     traj->index = 0u;
     traj->elapsed_us = 0u;
@@ -947,7 +947,7 @@ static void eval_full(const mec_traj_coef_t *c, const tpoint_t *t, mec_traj_ref_
     ref->alpha_q20_rad_s2 = m.alpha_q20_rad_s2;
 }
 
-void mec_traj_eval(const mec_traj_t *traj, mec_traj_ref_t *ref)
+MEC_SETUP_FN void mec_traj_eval(const mec_traj_t *traj, mec_traj_ref_t *ref)
 {
     const mec_traj_coef_t *c = active(traj);
     tpoint_t t;
