@@ -101,6 +101,20 @@ def test_tick_count_is_the_tick_function_alone() -> None:
     assert 0 < wrapper < 30, f"bench_tick adds {wrapper} instructions around the tick"
 
 
+@pytest.mark.parametrize("cpu", ["cortex-m0plus", "cortex-m3", "cortex-m4"])
+def test_flat_profile_names_every_function(cpu: str) -> None:
+    """Each executed instruction is charged to the function whose body holds it, file-local
+    functions of the same name in different files (gcc's specialised copies) included: the
+    profile has no unnamed addresses."""
+    elf = ROOT / "build" / "bench" / "elf" / cpu / "fixed.elf"
+    if not elf.is_file():
+        pytest.fail(f"{elf} is missing: run `make bench-test-images`")
+    stats = firmware.measure_ticks(elf, cpu, firmware.FIXED_TICK, firmware.FIXED_STAGES, 30, flat=True)
+    unnamed = sorted(name for name in stats.flat if name.startswith("0x"))
+    assert not unnamed, f"{cpu}: instructions outside every function symbol: {unnamed}"
+    assert firmware.FIXED_TICK in stats.flat
+
+
 def test_library_size_parses_size_totals(tmp_path: Path) -> None:
     lib = ROOT / "build" / "arm" / "cortex-m4" / "libmeccore.a"
     if not lib.is_file():

@@ -199,10 +199,13 @@ class ArmRunner:
                 if seg["p_type"] == "PT_LOAD" and seg["p_memsz"] > 0
             ]
             self._symbols = self._read_symbols(elf)
+            bodies = self._function_bodies(elf)
         if not self._segments:
             raise ArmArgumentError(f"elf_path: {self.path} has no loadable segment")
-        funcs = sorted((s.address, s.address + s.size, s.name)
-                       for s in self._symbols.values() if s.is_function and s.size > 0)
+        # Every function body, file-local ones sharing a name included (gcc names the
+        # specialised copies of a static function the same in each file, e.g.
+        # mec_ctl_dot_parts.constprop.0), so that each address is found in its own.
+        funcs = sorted(bodies)
         self._func_starts = [f[0] for f in funcs]
         self._funcs = funcs
 
@@ -237,6 +240,16 @@ class ArmRunner:
             if old is None or sym["st_info"]["bind"] == "STB_GLOBAL":
                 symbols[sym.name] = new
         return symbols
+
+    @staticmethod
+    def _function_bodies(elf: ELFFile) -> list[tuple[int, int, str]]:
+        """(start, end, name) of every sized function symbol, duplicates of a name included."""
+        table = elf.get_section_by_name(".symtab")
+        if table is None:
+            return []
+        return [(sym["st_value"] & ~1, (sym["st_value"] & ~1) + sym["st_size"], sym.name)
+                for sym in table.iter_symbols()
+                if sym["st_info"]["type"] == "STT_FUNC" and sym.name and sym["st_size"] > 0]
 
     def _map_memory(self) -> None:
         ranges = sorted((_align_down(a, PAGE_BYTES), _align_up(a + size, PAGE_BYTES))
