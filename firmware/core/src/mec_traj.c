@@ -758,15 +758,25 @@ typedef char traj_acc_follows_vel[(offsetof(mec_traj_coef_t, acc) == offsetof(me
 #define TRAJ_ROUND_ASM(x) "ldr r5, %[n]\n\tcmn " x ", #0\n\tasrs %[out], " x ", r5\n\tadc %[out], %[out], #0"
 /* the same when the rounding half is folded into the constant term: a floor */
 #define TRAJ_FLOOR_ASM(x) "ldr r5, %[n]\n\tasr %[out], " x ", r5"
+/* The operands every polynomial block shares: the coefficient pointer (written back), the
+ * output, on Cortex-M3 the scratch low word and the rounding half of its SMLAL steps, the
+ * point v, and the memory the block reads (extra: its own memory operands). */
+#if TRAJ_STEP_SMLAL
+#define TRAJ_POLY_SCRATCH uint32_t lo
+#define TRAJ_POLY_OUT(p, out) [p] "+r"(*(p)), [out] "=&r"(out), [lo] "=&r"(lo)
+#define TRAJ_POLY_IN(t, c, ...) [v] "r"((t)->v), [half] "r"(0x80000000u), __VA_ARGS__, "m"(*(c))
+#else
+#define TRAJ_POLY_SCRATCH (void)0
+#define TRAJ_POLY_OUT(p, out) [p] "+r"(*(p)), [out] "=&r"(out)
+#define TRAJ_POLY_IN(t, c, ...) [v] "r"((t)->v), __VA_ARGS__, "m"(*(c))
+#endif
 
 /* the heading, psi0 plus the offset polynomial (six coefficients at *p) shifted left by
  * pos_shl[2] (modulo a turn); *p moves past the coefficients */
 static TRAJ_ALWAYS_INLINE int32_t poly6_asm(const int32_t **p, const mec_traj_coef_t *c, const tpoint_t *t)
 {
     int32_t out;
-#if TRAJ_STEP_SMLAL
-    uint32_t lo;
-#endif
+    TRAJ_POLY_SCRATCH;
     __asm__("ldmia %[p]!, {r4, r5, r6, r7, r8, r9}\n\t"
             TRAJ_STEP_ASM("r8", "r9") TRAJ_STEP_ASM("r7", "r8") TRAJ_STEP_ASM("r6", "r7")
             TRAJ_STEP_ASM("r5", "r6") TRAJ_STEP_ASM("r4", "r5")
@@ -774,13 +784,8 @@ static TRAJ_ALWAYS_INLINE int32_t poly6_asm(const int32_t **p, const mec_traj_co
             "lsl r4, r4, r5\n\t"
             "ldr r5, %[psi0]\n\t"
             "add %[out], r4, r5"
-            : [p] "+r"(*p), [out] "=r"(out)
-#if TRAJ_STEP_SMLAL
-              , [lo] "=&r"(lo)
-            : [v] "r"(t->v), [half] "r"(0x80000000u), [sh] "m"(c->pos_shl[2]), [psi0] "m"(c->psi0), "m"(*c)
-#else
-            : [v] "r"(t->v), [sh] "m"(c->pos_shl[2]), [psi0] "m"(c->psi0), "m"(*c)
-#endif
+            : TRAJ_POLY_OUT(p, out)
+            : TRAJ_POLY_IN(t, c, [sh] "m"(c->pos_shl[2]), [psi0] "m"(c->psi0))
             : "r4", "r5", "r6", "r7", "r8", "r9");
     return out;
 }
@@ -790,19 +795,12 @@ static TRAJ_ALWAYS_INLINE int32_t poly5_asm(const int32_t **p, const mec_traj_co
                                              const uint32_t *n)
 {
     int32_t out;
-#if TRAJ_STEP_SMLAL
-    uint32_t lo;
-#endif
+    TRAJ_POLY_SCRATCH;
     __asm__("ldmia %[p]!, {r4, r5, r6, r7, r8}\n\t"
             TRAJ_STEP_ASM("r7", "r8") TRAJ_STEP_ASM("r6", "r7") TRAJ_STEP_ASM("r5", "r6")
             TRAJ_STEP_ASM("r4", "r5") TRAJ_ROUND_ASM("r4")
-            : [p] "+r"(*p), [out] "=&r"(out)
-#if TRAJ_STEP_SMLAL
-              , [lo] "=&r"(lo)
-            : [v] "r"(t->v), [half] "r"(0x80000000u), [n] "m"(*n), "m"(*c)
-#else
-            : [v] "r"(t->v), [n] "m"(*n), "m"(*c)
-#endif
+            : TRAJ_POLY_OUT(p, out)
+            : TRAJ_POLY_IN(t, c, [n] "m"(*n))
             : "r4", "r5", "r6", "r7", "r8", "cc");
     return out;
 }
@@ -812,19 +810,12 @@ static TRAJ_ALWAYS_INLINE int32_t poly5_floor_asm(const int32_t **p, const mec_t
                                              const uint32_t *n)
 {
     int32_t out;
-#if TRAJ_STEP_SMLAL
-    uint32_t lo;
-#endif
+    TRAJ_POLY_SCRATCH;
     __asm__("ldmia %[p]!, {r4, r5, r6, r7, r8}\n\t"
             TRAJ_STEP_ASM("r7", "r8") TRAJ_STEP_ASM("r6", "r7") TRAJ_STEP_ASM("r5", "r6")
             TRAJ_STEP_ASM("r4", "r5") TRAJ_FLOOR_ASM("r4")
-            : [p] "+r"(*p), [out] "=&r"(out)
-#if TRAJ_STEP_SMLAL
-              , [lo] "=&r"(lo)
-            : [v] "r"(t->v), [half] "r"(0x80000000u), [n] "m"(*n), "m"(*c)
-#else
-            : [v] "r"(t->v), [n] "m"(*n), "m"(*c)
-#endif
+            : TRAJ_POLY_OUT(p, out)
+            : TRAJ_POLY_IN(t, c, [n] "m"(*n))
             : "r4", "r5", "r6", "r7", "r8", "cc");
     return out;
 }
@@ -834,19 +825,12 @@ static TRAJ_ALWAYS_INLINE int32_t poly4_asm(const int32_t **p, const mec_traj_co
                                              const uint32_t *n)
 {
     int32_t out;
-#if TRAJ_STEP_SMLAL
-    uint32_t lo;
-#endif
+    TRAJ_POLY_SCRATCH;
     __asm__("ldmia %[p]!, {r4, r5, r6, r7}\n\t"
             TRAJ_STEP_ASM("r6", "r7") TRAJ_STEP_ASM("r5", "r6") TRAJ_STEP_ASM("r4", "r5")
             TRAJ_ROUND_ASM("r4")
-            : [p] "+r"(*p), [out] "=&r"(out)
-#if TRAJ_STEP_SMLAL
-              , [lo] "=&r"(lo)
-            : [v] "r"(t->v), [half] "r"(0x80000000u), [n] "m"(*n), "m"(*c)
-#else
-            : [v] "r"(t->v), [n] "m"(*n), "m"(*c)
-#endif
+            : TRAJ_POLY_OUT(p, out)
+            : TRAJ_POLY_IN(t, c, [n] "m"(*n))
             : "r4", "r5", "r6", "r7", "cc");
     return out;
 }
@@ -856,19 +840,12 @@ static TRAJ_ALWAYS_INLINE int32_t poly4_floor_asm(const int32_t **p, const mec_t
                                              const uint32_t *n)
 {
     int32_t out;
-#if TRAJ_STEP_SMLAL
-    uint32_t lo;
-#endif
+    TRAJ_POLY_SCRATCH;
     __asm__("ldmia %[p]!, {r4, r5, r6, r7}\n\t"
             TRAJ_STEP_ASM("r6", "r7") TRAJ_STEP_ASM("r5", "r6") TRAJ_STEP_ASM("r4", "r5")
             TRAJ_FLOOR_ASM("r4")
-            : [p] "+r"(*p), [out] "=&r"(out)
-#if TRAJ_STEP_SMLAL
-              , [lo] "=&r"(lo)
-            : [v] "r"(t->v), [half] "r"(0x80000000u), [n] "m"(*n), "m"(*c)
-#else
-            : [v] "r"(t->v), [n] "m"(*n), "m"(*c)
-#endif
+            : TRAJ_POLY_OUT(p, out)
+            : TRAJ_POLY_IN(t, c, [n] "m"(*n))
             : "r4", "r5", "r6", "r7", "cc");
     return out;
 }
