@@ -197,75 +197,83 @@ class LockstepServer:
         run_t0, run_tick0 = 0.0, 0
         held: list[bytes] = []
         period_s = self.plant.period_us * 1e-6
-        while not self._stop:
-            now = time.monotonic()
-            pace = self.realtime or self.mode != MODE_RUNNING
-            if pace and not paced:
-                pace_wall0, pace_tick0 = now, self.tick
-                self.run_wall += now - run_t0
-                self.run_ticks += self.tick - run_tick0
-            if not pace and paced:
-                run_t0, run_tick0 = now, self.tick
-            paced = pace
-            timeout = 0.05
-            if not waiting:
-                due = pace_wall0 + (self.tick - pace_tick0) * period_s if pace else now
-                if now >= due:
-                    self._send_counts()
-                    waiting = True
+        try:
+            while not self._stop:
+                now = time.monotonic()
+                pace = self.realtime or self.mode != MODE_RUNNING
+                if pace and not paced:
+                    pace_wall0, pace_tick0 = now, self.tick
+                    self.run_wall += now - run_t0
+                    self.run_ticks += self.tick - run_tick0
+                if not pace and paced:
+                    run_t0, run_tick0 = now, self.tick
+                paced = pace
+                timeout = 0.05
+                if not waiting:
+                    due = pace_wall0 + (self.tick - pace_tick0) * period_s if pace else now
+                    if now >= due:
+                        self._send_counts()
+                        waiting = True
+                        sent_at = now
+                        timeout = 0.0
+                    else:
+                        timeout = min(timeout, due - now)
+                elif now - sent_at > RESEND_S:
+                    self.resends += 1
+                    self._to_qemu(self._resend_frame())
                     sent_at = now
-                    timeout = 0.0
-                else:
-                    timeout = min(timeout, due - now)
-            elif now - sent_at > RESEND_S:
-                self.resends += 1
-                self._to_qemu(self._resend_frame())
-                sent_at = now
-            rlist = [self.listen, self.q_out] + ([self.client] if self.client is not None else [])
-            ready, _, _ = select.select(rlist, [], [], max(0.0, timeout) if not waiting else 0.05)
-            for r in ready:
-                if r is self.listen:
-                    try:
-                        c, _ = self.listen.accept()
-                    except OSError:
-                        continue
-                    c.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-                    if self.client is not None:
-                        self.client.close()
-                    self.client = c
-                    csplit = FrameSplitter()
-                elif r is self.q_out:
-                    data = os.read(self.q_out, 65536)
-                    if not data:
-                        return
-                    for f in qsplit.feed(data):
-                        if msgid(f) == self.id_drive:
-                            if waiting and self._on_drive(f):
-                                waiting = False
-                                if self.tick == 1:
-                                    print("hil-qemu: linked (the image answered tick 0)", flush=True)
-                        else:
-                            self._to_client(f)
-                elif r is self.client:  # (not a client this pass replaced)
-                    try:
-                        data = r.recv(65536)
-                    except OSError:
-                        data = b""
-                    if not data:
-                        r.close()
-                        self.client = None
-                        continue
-                    # Whole frames only, so that none is cut by a plant frame; held until the
-                    # image has answered its first tick (before, it may not be listening yet).
-                    for f in csplit.feed(data):
-                        if self.tick > 0:
-                            self._to_qemu(f)
-                        else:
-                            held.append(f)
-            if held and self.tick > 0:
-                for f in held:
-                    self._to_qemu(f)
-                held.clear()
+                rlist = [self.listen, self.q_out] + ([self.client] if self.client is not None else [])
+                ready, _, _ = select.select(rlist, [], [], max(0.0, timeout) if not waiting else 0.05)
+                for r in ready:
+                    if r is self.listen:
+                        try:
+                            c, _ = self.listen.accept()
+                        except OSError:
+                            continue
+                        c.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                        if self.client is not None:
+                            self.client.close()
+                        self.client = c
+                        csplit = FrameSplitter()
+                    elif r is self.q_out:
+                        data = os.read(self.q_out, 65536)
+                        if not data:
+                            return
+                        for f in qsplit.feed(data):
+                            if msgid(f) == self.id_drive:
+                                if waiting and self._on_drive(f):
+                                    waiting = False
+                                    if self.tick == 1:
+                                        print("hil-qemu: linked (the image answered tick 0)", flush=True)
+                            else:
+                                self._to_client(f)
+                    elif r is self.client:  # (not a client this pass replaced)
+                        try:
+                            data = r.recv(65536)
+                        except OSError:
+                            data = b""
+                        if not data:
+                            r.close()
+                            self.client = None
+                            continue
+                        # Whole frames only, so that none is cut by a plant frame; held until the
+                        # image has answered its first tick (before, it may not be listening yet).
+                        for f in csplit.feed(data):
+                            if self.tick > 0:
+                                self._to_qemu(f)
+                            else:
+                                held.append(f)
+                if held and self.tick > 0:
+                    for f in held:
+                        self._to_qemu(f)
+                    held.clear()
+        finally:
+            # a run stopped while still unpaced (RUNNING): its last stretch counts too, or
+            # a stop that comes before the image reports the end of the run would leave
+            # run_tps at 0
+            if not paced:
+                self.run_wall += time.monotonic() - run_t0
+                self.run_ticks += self.tick - run_tick0
 
     def _resend_frame(self) -> bytes:
         m = self.mod.MAVLink_mec_plant_counts_message(1, 1, self.tick, *self._counts_now)
