@@ -11,7 +11,7 @@
 # start-up code: the emulator calls functions by name):
 #   fixed.elf     harness.c + bench_plant.c + the core's libmeccore.a for that CPU
 #   float.elf     harness_float.c + float_tick.c + bench_plant.c (no core code)
-#   bitexact.elf  (cortex-m4 only) the whole libmeccore.a, for tests/cross/test_arm_bitexact.py
+#   bitexact.elf  the whole libmeccore.a for that CPU, for tests/cross/test_arm_bitexact.py
 # Compiler flags per CPU are the core's own (FW_ARM_FLAGS_<cpu> from firmware/core.mk), so the
 # float image for Cortex-M4 uses the FPU (-mfloat-abi=hard -mfpu=fpv4-sp-d16) and the M0+ and
 # M3 images are soft-float; both images of a CPU share one ABI.
@@ -36,8 +36,8 @@ BENCH_INC   := -I$(FW_INC) -I$(BENCH_DIR) -I$(BENCH_GEN)
 BENCH_HDRS  := $(wildcard $(BENCH_DIR)/*.h) $(wildcard $(FW_INC)/mecanum/*.h)
 
 BENCH_INPUTS := $(BENCH_GEN)/bench_inputs.h
-BENCH_IMAGES := $(foreach c,$(BENCH_CPUS),$(BENCH_ELF)/$(c)/fixed.elf $(BENCH_ELF)/$(c)/float.elf) \
-                $(BENCH_ELF)/cortex-m4/bitexact.elf
+BENCH_IMAGES := $(foreach c,$(BENCH_CPUS),$(BENCH_ELF)/$(c)/fixed.elf $(BENCH_ELF)/$(c)/float.elf \
+                                           $(BENCH_ELF)/$(c)/bitexact.elf)
 
 .PHONY: bench-firmware bench-images bench-test-images
 bench-images: $(BENCH_IMAGES)
@@ -71,12 +71,15 @@ $(foreach c,$(BENCH_CPUS),$(eval $(call BENCH_RULES,$(c))))
 
 # Every core function stays in this image (whole archive, no section garbage collection),
 # so the test can call any of them by name.
-$(BENCH_ELF)/cortex-m4/bitexact.elf: $(BENCH_DIR)/bitexact.c $(BUILD)/arm/cortex-m4/libmeccore.a \
-                                     $(BENCH_HDRS) $(BENCH_DIR)/bench.ld $(BENCH_DIR)/bench.mk
-	@mkdir -p $(@D)
-	$(BENCH_CC) $(BENCH_WARN) $(BENCH_CFLAGS) $(call bench_flags,cortex-m4) $(BENCH_INC) $(BENCH_LDFLAGS) \
-	  $(BENCH_DIR)/bitexact.c -Wl,--whole-archive $(BUILD)/arm/cortex-m4/libmeccore.a \
-	  -Wl,--no-whole-archive -lgcc -o $@
+define BENCH_BITEXACT_RULE
+$(BENCH_ELF)/$(1)/bitexact.elf: $(BENCH_DIR)/bitexact.c $(BUILD)/arm/$(1)/libmeccore.a \
+                                $(BENCH_HDRS) $(BENCH_DIR)/bench.ld $(BENCH_DIR)/bench.mk
+	@mkdir -p $$(@D)
+	$(BENCH_CC) $(BENCH_WARN) $(BENCH_CFLAGS) $(call bench_flags,$(1)) $(BENCH_INC) $(BENCH_LDFLAGS) \
+	  $(BENCH_DIR)/bitexact.c -Wl,--whole-archive $(BUILD)/arm/$(1)/libmeccore.a \
+	  -Wl,--no-whole-archive -lgcc -o $$@
+endef
+$(foreach c,$(BENCH_CPUS),$(eval $(call BENCH_BITEXACT_RULE,$(c))))
 
 bench-firmware: $(BENCH_IMAGES) $(FW_ARM_LIBS) $(STAMPS)/venv
 	$(PY) -m mecanum.bench.firmware --elf-dir $(BENCH_ELF) --lib-dir $(BUILD)/arm \

@@ -1,10 +1,12 @@
-"""The Cortex-M4 build of the core gives bit-identical results to the host build.
+"""The Cortex-M0+, M3 and M4 builds of the core give bit-identical results to the host build.
 
 The same inputs go to the host build (build/host/libmeccore.so through the cffi binding
-mecanum.fw.core) and to the Cortex-M4 build (build/bench/elf/cortex-m4/bitexact.elf, the
-whole libmeccore.a for cortex-m4, run under unicorn). Every output is compared as a complete
-struct, field by field, including all the state a function keeps (geometry, trajectory,
-odometry, the whole controller), so a change on either side that alters any bit fails.
+mecanum.fw.core) and to each ARM build (build/bench/elf/<cpu>/bitexact.elf, the whole
+libmeccore.a for that CPU, run under unicorn). Each CPU has its own multiply paths (16-bit
+limbs on the M0+, SMLAL on the M3, SMMLAR/SMMULR on the M4), so each is compared. Every
+output is compared as a complete struct, field by field, including all the state a function
+keeps (geometry, trajectory, odometry, the whole controller), so a change on either side that
+alters any bit fails.
 Structs are moved between the two ABIs by mecanum.bench.layout (pointers and enums differ in
 size); the trajectory's segment pointer is compared as "points at the segment buffer".
 
@@ -31,7 +33,7 @@ from mecanum.fw import params as fwp
 from mecanum.profiles import load_robot
 
 ROOT = Path(__file__).resolve().parents[2]
-ELF = ROOT / "build" / "bench" / "elf" / "cortex-m4" / "bitexact.elf"
+CPUS = ("cortex-m4", "cortex-m3", "cortex-m0plus")
 CORE = fwcore.load()
 FFI, LIB = CORE.ffi, CORE.lib
 LAYOUT = ArmLayout(FFI)
@@ -41,12 +43,14 @@ I32 = (-(2**31), 2**31 - 1)
 
 
 class Arm:
-    """The Cortex-M4 image, with struct transfer in the ARM layout."""
+    """The image of one CPU, with struct transfer in the ARM layout."""
 
-    def __init__(self) -> None:
-        if not ELF.is_file():
-            pytest.fail(f"{ELF} is missing: run `make bench-test-images` (a prerequisite of make test)")
-        self.r = ArmRunner(ELF, "cortex-m4", instruction_limit=200_000_000)
+    def __init__(self, cpu: str) -> None:
+        self.cpu = cpu
+        self.elf = ROOT / "build" / "bench" / "elf" / cpu / "bitexact.elf"
+        if not self.elf.is_file():
+            pytest.fail(f"{self.elf} is missing: run `make bench-test-images` (a prerequisite of make test)")
+        self.r = ArmRunner(self.elf, cpu, instruction_limit=200_000_000)
 
     def put(self, ctype: str, value: Any, pointer: Callable[[Any], int] | None = None) -> int:
         addr = self.r.alloc(LAYOUT.sizeof(ctype))
@@ -70,9 +74,9 @@ class Arm:
         return v - (1 << 64) if v >> 63 else v
 
 
-@pytest.fixture(scope="module")
-def arm() -> Arm:
-    return Arm()
+@pytest.fixture(scope="module", params=CPUS)
+def arm(request: pytest.FixtureRequest) -> Arm:
+    return Arm(request.param)
 
 
 @pytest.fixture(autouse=True)
@@ -101,7 +105,7 @@ def diff(a: Any, b: Any, path: str = "") -> list[str]:
 
 def assert_same(what: str, host: Any, arm_value: Any) -> None:
     d = diff(host, arm_value)
-    assert not d, f"{what}: host and Cortex-M4 differ at {len(d)} place(s): " + "; ".join(d[:8])
+    assert not d, f"{what}: host and ARM differ at {len(d)} place(s): " + "; ".join(d[:8])
 
 
 def i32(rng: np.random.Generator, lo: float, hi: float, frac: int, n: int) -> list[int]:
@@ -174,7 +178,7 @@ def geom_pair(arm: Arm, params: dict) -> tuple[int, Any, int, int]:
     ap = arm.put("mec_robot_params_t", hp[0])
     ag = arm.r.alloc(LAYOUT.sizeof("mec_geom_t"))
     ast = arm.call("mec_geom_compute", ap, ag)
-    assert ast == st, f"mec_geom_compute status: host {st}, Cortex-M4 {ast}"
+    assert ast == st, f"mec_geom_compute status: host {st}, {arm.cpu} {ast}"
     assert_same("mec_geom_compute", hv("mec_geom_t", hg[0]), arm.get("mec_geom_t", ag))
     return st, hg, ap, ag
 
@@ -219,7 +223,7 @@ STRUCTS = ("mec_robot_params_t", "mec_geom_t", "mec_body_vel_t", "mec_body_acc_t
 @pytest.mark.parametrize("ctype", STRUCTS)
 def test_arm_layout_matches_the_image(arm: Arm, ctype: str) -> None:
     name = f"bench_sizeof_{ctype}"
-    assert arm.r.has_symbol(name), f"{ELF.name} does not export {name} (firmware/bench/bitexact.c)"
+    assert arm.r.has_symbol(name), f"{arm.elf} does not export {name} (firmware/bench/bitexact.c)"
     assert arm.r.read_u32(arm.r.symbol(name).address) == LAYOUT.sizeof(ctype)
 
 
