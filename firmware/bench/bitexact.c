@@ -1,5 +1,6 @@
 /*
- * bitexact.c - the Cortex-M4 image for the bit-exactness test (tests/cross/test_arm_bitexact.py).
+ * bitexact.c - the image for the bit-exactness test (tests/cross/test_arm_bitexact.py), one per
+ * CPU (Cortex-M0+, M3, M4).
  *
  * The image holds the whole core (linked with --whole-archive), so the test calls the core's
  * public functions by name with the same inputs as the host build and compares the outputs.

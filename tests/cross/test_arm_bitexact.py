@@ -292,6 +292,7 @@ def test_allocation(arm: Arm, robot: tuple[dict, Any]) -> None:
     accs = [list(v) for v in zip(i32(rng, -5, 5, 20, 150), i32(rng, -5, 5, 20, 150),
                                   i32(rng, -20, 20, 20, 150))]
     accs += [list(v) for v in zip(*(raw32(rng, 37) for _ in range(3)))]
+    ff_clamped = 0
     for (vx, vy, w), (ax, ay, al) in zip(_nu_cases(rng, 150), accs):
         nu_h.vx_q24_m_s, nu_h.vy_q24_m_s, nu_h.omega_q24_rad_s = vx, vy, w
         acc_h.ax_q20_m_s2, acc_h.ay_q20_m_s2, acc_h.alpha_q20_rad_s2 = ax, ay, al
@@ -305,6 +306,15 @@ def test_allocation(arm: Arm, robot: tuple[dict, Any]) -> None:
         arm.r.write(rate_a, struct.pack("<4i", *rate_h))
         arm.call("mec_alloc_voltages", ag, tq_a, rate_a, volt_a)
         assert_same("mec_alloc_voltages", list(volt_h), arm.get("int32_t[4]", volt_a))
+        # the tick's fused feedforward, on these rates and on wild ones (its clamp included)
+        for rate in (list(rate_h), raw32(rng, 4)):
+            rate_h[0:4] = rate
+            LIB.mec_alloc_ff_voltages(hg, nu_h, acc_h, rate_h, volt_h)
+            arm.r.write(rate_a, struct.pack("<4i", *rate))
+            arm.call("mec_alloc_ff_voltages", ag, nu_a, acc_a, rate_a, volt_a)
+            assert_same("mec_alloc_ff_voltages", list(volt_h), arm.get("int32_t[4]", volt_a))
+            ff_clamped += sum(abs(v) == 2**29 or v == 2**29 - 1 for v in volt_h)
+    assert ff_clamped > 0, "no fused feedforward voltage reached its clamp"
     supply = hg.supply_q16
     volts = [[int(x) for x in rng.uniform(-2.0, 2.0, 4) * supply] for _ in range(300)]
     volts += [list(v) for v in zip(*(raw32(rng, 60) for _ in range(4)))]

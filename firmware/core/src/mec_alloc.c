@@ -8,7 +8,10 @@
  */
 #include "mecanum/mec_alloc.h"
 
-#include "mec_ctl_fast.h"
+#include "mec_ctl_dot.h"
+
+/* mec_ctl_dot7 takes one row of the fused feedforward */
+typedef char mec_alloc_ffv_cols_is_7[(MEC_FFV_COLS == 7) ? 1 : -1];
 
 /* ---- torques and voltages ----------------------------------------------------------------- */
 
@@ -76,7 +79,7 @@ void mec_alloc_ff_voltages(const mec_geom_t *geom, const mec_body_vel_t *nu, con
         int64_t s;
         x[6] = rate_q16[i];
 #if MEC_FIX_MUL_16X16
-        s = mec_ctl_dot_parts(row, x, (uint32_t)MEC_FFV_COLS);
+        s = mec_ctl_dot7(row, x);
 #else
         s = mec_ctl_mul64(row[0], x[0]) + mec_ctl_mul64(row[1], x[1]) + mec_ctl_mul64(row[2], x[2]) +
             mec_ctl_mul64(row[3], x[3]) + mec_ctl_mul64(row[4], x[4]) + mec_ctl_mul64(row[5], x[5]) +

@@ -8,7 +8,10 @@
 
 #include <stddef.h>
 
-#include "mec_ctl_fast.h"
+#include "mec_ctl_dot.h"
+
+/* mec_ctl_dot4 takes the null vector */
+typedef char mec_ctl_wheels_is_4[(MEC_WHEELS == 4) ? 1 : -1];
 
 /* ---- set-up ------------------------------------------------------------------------------- */
 
@@ -124,8 +127,8 @@ static inline void rot_minus(int32_t c, int32_t s, int32_t x, int32_t y, int32_t
     const int32_t v[2] = {c, -s};
     const int32_t xy[2] = {x, y};
     const int32_t yx[2] = {y, x};
-    *bx = mec_ctl_rshr32_sat(mec_ctl_dot_parts(u, xy, 2u), 30u);
-    *by = mec_ctl_rshr32_sat(mec_ctl_dot_parts(v, yx, 2u), 30u);
+    *bx = mec_ctl_rshr32_sat(mec_ctl_dot2(u, xy), 30u);
+    *by = mec_ctl_rshr32_sat(mec_ctl_dot2(v, yx), 30u);
 #else
     *bx = mec_ctl_rshr32_sat(mec_ctl_mul64(c, x) + mec_ctl_mul64(s, y), 30u);
     *by = mec_ctl_rshr32_sat(mec_ctl_mul64(c, y) - mec_ctl_mul64(s, x), 30u);
@@ -407,7 +410,7 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
     st = (bad != 0u) ? mec_odom_refuse(&ctl->odom, in->enc_counts) : mec_odom_update(&ctl->odom, in->enc_counts);
     if (st == MEC_OK) {
 #if MEC_FIX_MUL_16X16
-        const int64_t acc = mec_ctl_dot_parts(g->null_q30, out->rate_meas_q16, (uint32_t)MEC_WHEELS);
+        const int64_t acc = mec_ctl_dot4(g->null_q30, out->rate_meas_q16);
 #else
         const int64_t acc = mec_ctl_mul64(g->null_q30[0], out->rate_meas_q16[0]) +
                             mec_ctl_mul64(g->null_q30[1], out->rate_meas_q16[1]) +

@@ -7,7 +7,10 @@
  */
 #include "mecanum/mec_kinematics.h"
 
-#include "mec_ctl_fast.h"
+#include "mec_ctl_dot.h"
+
+/* mec_ctl_dot3 takes one row of K */
+typedef char mec_kin_dof_is_3[(MEC_DOF == 3) ? 1 : -1];
 
 void mec_kin_inverse(const mec_geom_t *geom, const mec_body_vel_t *nu, int32_t rate_q16[MEC_WHEELS])
 {
@@ -22,7 +25,7 @@ void mec_kin_inverse(const mec_geom_t *geom, const mec_body_vel_t *nu, int32_t r
     for (i = 0; i < MEC_WHEELS; ++i) {
         /* Q20 * Q24 = Q44 -> Q16 */
 #if MEC_FIX_MUL_16X16
-        const int64_t acc = mec_ctl_dot_parts(geom->k_q20[i], x, (uint32_t)MEC_DOF);
+        const int64_t acc = mec_ctl_dot3(geom->k_q20[i], x);
 #else
         const int64_t acc = mec_ctl_mul64(geom->k_q20[i][0], vx) + mec_ctl_mul64(geom->k_q20[i][1], vy) +
                             mec_ctl_mul64(geom->k_q20[i][2], w);
