@@ -59,9 +59,9 @@ void mec_alloc_ff_voltages(const mec_geom_t *geom, const mec_body_vel_t *nu, con
     /* q(nu) = (omega v_y, -omega v_x) in Q20 m/s^2 and -omega^2 in Q14 (rad/s)^2, as in
      * mec_alloc_torques; written out again because a shared inline helper measured 4
      * instructions more per Cortex-M4 tick (make bench-firmware) */
-    const int32_t nhx = mec_ctl_rshr32_sat(mec_ctl_mul64(w, nu->vy_q24_m_s), 28u);
-    const int32_t nhy = mec_ctl_rshr32_sat(-mec_ctl_mul64(w, nu->vx_q24_m_s), 28u);
-    const int32_t nw2 = -mec_ctl_rshr32_sat(mec_ctl_mul64(w, w), 34u);
+    const int32_t nhx = mec_ctl_rshr32_sat(mec_ctl_mul64_tick(w, nu->vy_q24_m_s), 28u);
+    const int32_t nhy = mec_ctl_rshr32_sat(-mec_ctl_mul64_tick(w, nu->vx_q24_m_s), 28u);
+    const int32_t nw2 = -mec_ctl_rshr32_sat(mec_ctl_mul64_tick(w, w), 34u);
     int32_t x[MEC_FFV_COLS];
     int i;
     x[0] = acc->ax_q20_m_s2;

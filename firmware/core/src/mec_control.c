@@ -155,13 +155,17 @@ static inline int rot_inputs_small(int32_t a, int32_t b, int32_t c, int32_t d)
  * callers' bounds) */
 static inline int32_t dot2_hi(int32_t a, int32_t x, int32_t b, int32_t y)
 {
+#if MEC_CTL_DOT_ASM
+    const uint64_t t = mec_ctl_mac(mec_ctl_mac(0x80000000u, a, x), b, y);
+#else
     const uint64_t t = (uint64_t)mec_ctl_mul64(a, x) + (uint64_t)mec_ctl_mul64(b, y) + 0x80000000u;
+#endif
     return mec_s32_from_u32((uint32_t)(t >> 32));
 }
 
 static inline void rot_minus_small(int32_t c, int32_t s, int32_t x, int32_t y, int32_t *bx, int32_t *by)
 {
-#if MEC_FIX_MUL_16X16
+#if MEC_FIX_MUL_16X16 && !MEC_CTL_DOT_ASM
     rot_minus(c, s, x, y, bx, by);
 #else
     /* |x|, |y| < 2^29 and |s| <= 2^30: the products 4x, 4y and -s fit */
@@ -239,11 +243,11 @@ static inline uint32_t pi_fast(mec_ctl_t *ctl, mec_ctl_output_t *out)
         const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
         const int32_t integ = ctl->integ_q24[i];
         const int32_t u =
-            mec_ctl_mulr(kp_q32, e, 32u) + mec_ctl_rshr_s32_inside(integ, 8u) + out->volt_ff_q16[i];
+            mec_ctl_mulr_tick(kp_q32, e, 32u) + mec_ctl_rshr_s32_inside(integ, 8u) + out->volt_ff_q16[i];
         out->volt_q16[i] = u;
         over |= ((uint32_t)u + supply > 2u * supply) ? 1u : 0u;
         held[i] = integ;
-        ctl->integ_q24[i] = clamp_integ(integ + mec_ctl_mulr(ki_dt_q40, e, 32u), lim);
+        ctl->integ_q24[i] = clamp_integ(integ + mec_ctl_mulr_tick(ki_dt_q40, e, 32u), lim);
     }
     if (over == 0u) {
         return 0u;

@@ -14,7 +14,7 @@
 
 #include <stddef.h>
 
-#include "mec_ctl_fast.h"
+#include "mec_ctl_dot.h"
 
 /* ---- 128-bit helpers (configuration time only) ---------------------------------------- */
 
@@ -390,7 +390,7 @@ static inline int32_t mec_odom_mlar(int32_t acc, int32_t x, int32_t y)
     __asm__("smmlar %0, %1, %2, %3" : "=r"(r) : "r"(x), "r"(y), "r"(acc));
     return r;
 #else
-    const uint64_t t = ((uint64_t)(uint32_t)acc << 32) + 2147483648u + (uint64_t)mec_ctl_mul64(x, y);
+    const uint64_t t = mec_ctl_mac(((uint64_t)(uint32_t)acc << 32) + 2147483648u, x, y);
     return mec_s32_from_u32((uint32_t)(t >> 32));
 #endif
 }
@@ -435,8 +435,8 @@ static inline int32_t mec_odom_sinc_q30(int32_t turns_q32)
     {
         /* the same value, 2^30 - a + floor((a (4 m) + 2^31 - 1) / 2^32) from floor(-z) =
          * -ceil(z): one SMLAL without the negation */
-        const uint64_t t = ((uint64_t)(uint32_t)(MEC_UNIT_ONE - a_q30) << 32) + 2147483647u +
-                           (uint64_t)mec_ctl_mul64(a_q30, m_q30 * 4);
+        const uint64_t t =
+            mec_ctl_mac(((uint64_t)(uint32_t)(MEC_UNIT_ONE - a_q30) << 32) + 2147483647u, a_q30, m_q30 * 4);
         return mec_s32_from_u32((uint32_t)(t >> 32));
     }
 #endif
@@ -466,8 +466,7 @@ static inline int64_t mec_odom_rot_q30(int32_t a, int32_t c, int32_t b, int32_t 
     __asm__("asr %0, %1, #30" : "=r"(q_hi) : "r"(hi));
     return (int64_t)q_hi * 4294967296 + (int64_t)(((uint32_t)u >> 30) | (hi << 2));
 #else
-    const uint64_t u = ((uint64_t)1u << 63) + ((uint64_t)1u << 29) +
-                       (uint64_t)mec_ctl_mul64(a, c) + (uint64_t)mec_ctl_mul64(b, s);
+    const uint64_t u = mec_ctl_mac(mec_ctl_mac(((uint64_t)1u << 63) + ((uint64_t)1u << 29), a, c), b, s);
     return (int64_t)(u >> 30) - ((int64_t)1 << 33);
 #endif
 }

@@ -20,7 +20,7 @@
 #define MEC_FIX_INLINE 1
 #include "mecanum/mec_fix.h"
 
-#include "mec_ctl_fast.h"
+#include "mec_ctl_dot.h"
 
 static const int32_t mec_sin_table_q30[1025] = {
     0, 1647099, 3294193, 4941281, 6588356, 8235416, 9882456, 11529474,
@@ -165,7 +165,7 @@ void mec_sincos(mec_bangle_t angle, int32_t *sin_q30, int32_t *cos_q30)
     /* r < 2^30 and idx << 20 <= 2^30, so both fit in int32_t and the offset is in [-2^19, 2^19) */
     const int32_t d = (int32_t)r - (int32_t)(idx << 20);
     /* delta in Q32 rad, |delta| <= pi / 4096: below 2^22, quantised to 1.2e-10 rad */
-    const int32_t delta_q32 = mec_ctl_mulr(d, MEC_TWO_PI_Q28, 28u);
+    const int32_t delta_q32 = mec_ctl_mulr_tick(d, MEC_TWO_PI_Q28, 28u);
     const int32_t s0 = mec_sin_table_q30[idx];
     const int32_t c0 = mec_sin_table_q30[1024u - idx];
     /* table entries are non-negative, so halving them is a defined unsigned shift; every product
@@ -177,10 +177,10 @@ void mec_sincos(mec_bangle_t angle, int32_t *sin_q30, int32_t *cos_q30)
      * delta as unsigned-by-signed (UMULL, MLA and a sign word) instead of one SMLAL */
     __asm__("" : "+r"(half_s0), "+r"(half_c0));
 #endif
-    const int32_t ts = c0 - mec_ctl_mulr(delta_q32, half_s0, 32u);
-    const int32_t tc = s0 + mec_ctl_mulr(delta_q32, half_c0, 32u);
-    const int32_t s = s0 + mec_ctl_mulr(delta_q32, ts, 32u);
-    const int32_t c = c0 - mec_ctl_mulr(delta_q32, tc, 32u);
+    const int32_t ts = c0 - mec_ctl_mulr_tick(delta_q32, half_s0, 32u);
+    const int32_t tc = s0 + mec_ctl_mulr_tick(delta_q32, half_c0, 32u);
+    const int32_t s = s0 + mec_ctl_mulr_tick(delta_q32, ts, 32u);
+    const int32_t c = c0 - mec_ctl_mulr_tick(delta_q32, tc, 32u);
 
     /* angle = quadrant * 90 deg + x: rotate (sin x, cos x) by whole quarter turns, exactly. */
     switch (quadrant) {
