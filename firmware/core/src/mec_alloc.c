@@ -52,6 +52,43 @@ void mec_alloc_voltages(const mec_geom_t *geom, const int32_t torque_q20[MEC_WHE
     }
 }
 
+/*
+ * ARMv7-M with gcc: the four rows in one block of assembly, the multipliers in registers
+ * throughout. Each row is loaded two coefficients per LDM and summed by SMLALs from the
+ * rounding half 2^23; the result is the rounded shift by 24, replaced by the clamp when the
+ * high word is outside [-2^21, 2^21) (the sum outside [-2^53, 2^53)), which is
+ * mec_ctl_rshr32_clamp(s, 24, 29) bit for bit. 20 instructions a row where gcc's code for the
+ * C form takes 26. The rows are contiguous (ffv_q[4][7]).
+ */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__thumb2__)
+#define MEC_ALLOC_FFV_ASM 1
+#define MEC_ALLOC_FFV_ROW                                                                                    \
+    "mov %[lo], #0x800000\n\t"                                                                               \
+    "mov %[hi], #0\n\t"                                                                                      \
+    "ldmia %[p]!, {%[g0], %[g1]}\n\t"                                                                        \
+    "smlal %[lo], %[hi], %[g0], %[x0]\n\t"                                                                   \
+    "smlal %[lo], %[hi], %[g1], %[x1]\n\t"                                                                   \
+    "ldmia %[p]!, {%[g0], %[g1]}\n\t"                                                                        \
+    "smlal %[lo], %[hi], %[g0], %[x2]\n\t"                                                                   \
+    "smlal %[lo], %[hi], %[g1], %[x3]\n\t"                                                                   \
+    "ldmia %[p]!, {%[g0], %[g1]}\n\t"                                                                        \
+    "smlal %[lo], %[hi], %[g0], %[x4]\n\t"                                                                   \
+    "smlal %[lo], %[hi], %[g1], %[x5]\n\t"                                                                   \
+    "ldr %[g0], [%[p]], #4\n\t"                                                                              \
+    "ldr %[g1], [%[r]], #4\n\t"                                                                              \
+    "smlal %[lo], %[hi], %[g0], %[g1]\n\t"                                                                   \
+    "lsr %[lo], %[lo], #24\n\t"                                                                              \
+    "orr %[lo], %[lo], %[hi], lsl #8\n\t"                                                                    \
+    "add %[g0], %[hi], #0x200000\n\t"                                                                        \
+    "cmp %[g0], #0x400000\n\t"                                                                               \
+    "itt hs\n\t"                                                                                             \
+    "mvnhs %[lo], #0xE0000000\n\t"                                                                           \
+    "eorhs %[lo], %[lo], %[hi], asr #31\n\t"                                                                 \
+    "str %[lo], [%[v]], #4\n\t"
+#else
+#define MEC_ALLOC_FFV_ASM 0
+#endif
+
 void mec_alloc_ff_voltages(const mec_geom_t *geom, const mec_body_vel_t *nu, const mec_body_acc_t *acc,
                            const int32_t rate_q16[MEC_WHEELS], int32_t volt_q16[MEC_WHEELS])
 {
@@ -62,6 +99,24 @@ void mec_alloc_ff_voltages(const mec_geom_t *geom, const mec_body_vel_t *nu, con
     const int32_t nhx = mec_ctl_rshr32_sat(mec_ctl_mul64_tick(w, nu->vy_q24_m_s), 28u);
     const int32_t nhy = mec_ctl_rshr32_sat(-mec_ctl_mul64_tick(w, nu->vx_q24_m_s), 28u);
     const int32_t nw2 = -mec_ctl_rshr32_sat(mec_ctl_mul64_tick(w, w), 34u);
+    /* every term in Q40 V: Q20 * Q20, Q26 * Q14, Q24 * Q16. Bounds (mec_geom_compute):
+     * |V_a|, |V_q[:, 0:2]| < 2^28 and |V_q[:, 2]| < 2^30 give five terms below 2^59 and one
+     * below 2^58, and kv rate below 2^62: the sum stays inside int64 */
+#if MEC_ALLOC_FFV_ASM
+    const int32_t *p = geom->ffv_q[0];
+    const int32_t *r = rate_q16;
+    int32_t *v = volt_q16;
+    uint32_t lo;
+    uint32_t hi;
+    uint32_t g0;
+    uint32_t g1;
+    __asm__(MEC_ALLOC_FFV_ROW MEC_ALLOC_FFV_ROW MEC_ALLOC_FFV_ROW MEC_ALLOC_FFV_ROW
+            : [p] "+r"(p), [r] "+r"(r), [v] "+r"(v), [lo] "=&r"(lo), [hi] "=&r"(hi), [g0] "=&r"(g0),
+              [g1] "=&r"(g1), "=m"(*(int32_t(*)[MEC_WHEELS])volt_q16)
+            : [x0] "r"(acc->ax_q20_m_s2), [x1] "r"(acc->ay_q20_m_s2), [x2] "r"(acc->alpha_q20_rad_s2),
+              [x3] "r"(nhx), [x4] "r"(nhy), [x5] "r"(nw2), "m"(geom->ffv_q), "m"(*(const int32_t(*)[MEC_WHEELS])rate_q16)
+            : "cc");
+#else
     int32_t x[MEC_FFV_COLS];
     int i;
     x[0] = acc->ax_q20_m_s2;
@@ -72,9 +127,6 @@ void mec_alloc_ff_voltages(const mec_geom_t *geom, const mec_body_vel_t *nu, con
     x[5] = nw2;
     MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; ++i) {
-        /* every term in Q40 V: Q20 * Q20, Q26 * Q14, Q24 * Q16. Bounds (mec_geom_compute):
-         * |V_a|, |V_q[:, 0:2]| < 2^28 and |V_q[:, 2]| < 2^30 give five terms below 2^59 and one
-         * below 2^58, and kv rate below 2^62: the sum stays inside int64 */
         const int32_t *row = geom->ffv_q[i];
         int64_t s;
         x[6] = rate_q16[i];
@@ -87,6 +139,7 @@ void mec_alloc_ff_voltages(const mec_geom_t *geom, const mec_body_vel_t *nu, con
 #endif
         volt_q16[i] = mec_ctl_rshr32_clamp(s, 24u, 29u);
     }
+#endif
 }
 
 /* ---- saturation ----------------------------------------------------------------------------- */

@@ -12,11 +12,54 @@
 /* mec_ctl_dot3 takes one row of K */
 typedef char mec_kin_dof_is_3[(MEC_DOF == 3) ? 1 : -1];
 
+/*
+ * ARMv7-M with gcc: the four rows of K in one block of assembly, the body velocity in registers.
+ * Each row is one LDM of its three gains and SMLALs from the rounding half 2^27; the result is
+ * the rounded shift by 28, replaced by the clamp when the high word is outside [-2^26, 2^26)
+ * (the sum outside [-2^58, 2^58)): mec_ctl_rshr32_clamp(acc, 28, 30) bit for bit, 12
+ * instructions a row. The rows are contiguous (k_q20[4][3]).
+ */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__thumb2__)
+#define MEC_KIN_INVERSE_ASM 1
+#define MEC_KIN_INVERSE_ROW                                                                                  \
+    "mov %[lo], #0x8000000\n\t"                                                                              \
+    "mov %[hi], #0\n\t"                                                                                      \
+    "ldmia %[p]!, {%[g0], %[g1], %[g2]}\n\t"                                                                 \
+    "smlal %[lo], %[hi], %[g0], %[vx]\n\t"                                                                   \
+    "smlal %[lo], %[hi], %[g1], %[vy]\n\t"                                                                   \
+    "smlal %[lo], %[hi], %[g2], %[w]\n\t"                                                                    \
+    "lsr %[lo], %[lo], #28\n\t"                                                                              \
+    "orr %[lo], %[lo], %[hi], lsl #4\n\t"                                                                    \
+    "add %[g0], %[hi], #0x4000000\n\t"                                                                       \
+    "cmp %[g0], #0x8000000\n\t"                                                                              \
+    "itt hs\n\t"                                                                                             \
+    "mvnhs %[lo], #0xC0000000\n\t"                                                                           \
+    "eorhs %[lo], %[lo], %[hi], asr #31\n\t"                                                                 \
+    "str %[lo], [%[out]], #4\n\t"
+#else
+#define MEC_KIN_INVERSE_ASM 0
+#endif
+
 void mec_kin_inverse(const mec_geom_t *geom, const mec_body_vel_t *nu, int32_t rate_q16[MEC_WHEELS])
 {
     const int32_t vx = nu->vx_q24_m_s;
     const int32_t vy = nu->vy_q24_m_s;
     const int32_t w = nu->omega_q24_rad_s;
+#if MEC_KIN_INVERSE_ASM
+    /* Q20 * Q24 = Q44 -> Q16 */
+    const int32_t *p = geom->k_q20[0];
+    int32_t *out = rate_q16;
+    uint32_t lo;
+    uint32_t hi;
+    uint32_t g0;
+    uint32_t g1;
+    uint32_t g2;
+    __asm__(MEC_KIN_INVERSE_ROW MEC_KIN_INVERSE_ROW MEC_KIN_INVERSE_ROW MEC_KIN_INVERSE_ROW
+            : [p] "+r"(p), [out] "+r"(out), [lo] "=&r"(lo), [hi] "=&r"(hi), [g0] "=&r"(g0), [g1] "=&r"(g1),
+              [g2] "=&r"(g2), "=m"(*(int32_t(*)[MEC_WHEELS])rate_q16)
+            : [vx] "r"(vx), [vy] "r"(vy), [w] "r"(w), "m"(geom->k_q20)
+            : "cc");
+#else
     int i;
 #if MEC_FIX_MUL_16X16
     const int32_t x[MEC_DOF] = {vx, vy, w};
@@ -32,6 +75,7 @@ void mec_kin_inverse(const mec_geom_t *geom, const mec_body_vel_t *nu, int32_t r
 #endif
         rate_q16[i] = mec_ctl_rshr32_clamp(acc, 28u, 30u);
     }
+#endif
 }
 
 void mec_kin_forward(const mec_geom_t *geom, const int32_t rate_q16[MEC_WHEELS], mec_body_vel_t *nu)
