@@ -26,7 +26,9 @@ FW_ARM_CPUS := cortex-m0plus cortex-m3 cortex-m4
 FW_ARM_CC   := arm-none-eabi-gcc
 FW_ARM_AR   := arm-none-eabi-ar
 FW_ARM_NM   := arm-none-eabi-nm
-FW_ARM_FLAGS_COMMON := -O2 -mthumb -ffunction-sections -fdata-sections -fno-common
+# Assembler warnings are errors: the core's inline assembly must assemble exactly as written
+# (for one, the assembler reorders an LDM register list that is not ascending, and warns).
+FW_ARM_FLAGS_COMMON := -O2 -mthumb -ffunction-sections -fdata-sections -fno-common -Wa,--fatal-warnings
 FW_ARM_FLAGS_cortex-m0plus := -mcpu=cortex-m0plus -mfloat-abi=soft
 FW_ARM_FLAGS_cortex-m3     := -mcpu=cortex-m3 -mfloat-abi=soft
 FW_ARM_FLAGS_cortex-m4     := -mcpu=cortex-m4 -mfloat-abi=hard -mfpu=fpv4-sp-d16

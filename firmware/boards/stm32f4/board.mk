@@ -39,7 +39,7 @@ B4_CRCS := $(B4_OUT)/gen/mav_crcs.h
 B4_DEFS := $(FW_CORE_DEFS) $(TR_IDENT_DEFS) -DMAVLINK_COMM_NUM_BUFFERS=2 -include $(B4_CRCS)
 # The core at -O2, as measured by the ARM bench (firmware/bench/); everything else for size,
 # which keeps the image with the application layer inside 64 KiB (76 KiB at -O2 throughout).
-B4_OPT_COMMON := -ffunction-sections -fdata-sections -fno-common -fstack-usage -g
+B4_OPT_COMMON := -ffunction-sections -fdata-sections -fno-common -fstack-usage -g -Wa,--fatal-warnings
 B4_OPT_CORE ?= -O2
 B4_OPT ?= -Os
 B4_CFLAGS = $(FW_WARN) $(B4_CPU) $(B4_OPT) $(B4_OPT_COMMON) $(B4_DEFS) $(B4_INC)

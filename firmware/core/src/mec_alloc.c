@@ -54,8 +54,9 @@ void mec_alloc_voltages(const mec_geom_t *geom, const int32_t torque_q20[MEC_WHE
 
 /*
  * ARMv7-M with gcc: the four rows in one block of assembly, the multipliers in registers
- * throughout. Each row is loaded two coefficients per LDM and summed by SMLALs from the
- * rounding half 2^23; the result is the rounded shift by 24, replaced by the clamp when the
+ * throughout. Each row is loaded two coefficients per LDRD (any two registers, where an LDM
+ * list would have to name them in ascending order) and summed by SMLALs from the rounding half
+ * 2^23; the result is the rounded shift by 24, replaced by the clamp when the
  * high word is outside [-2^21, 2^21) (the sum outside [-2^53, 2^53)), which is
  * mec_ctl_rshr32_clamp(s, 24, 29) bit for bit. 20 instructions a row where gcc's code for the
  * C form takes 26. The rows are contiguous (ffv_q[4][7]).
@@ -65,13 +66,13 @@ void mec_alloc_voltages(const mec_geom_t *geom, const int32_t torque_q20[MEC_WHE
 #define MEC_ALLOC_FFV_ROW                                                                                    \
     "mov %[lo], #0x800000\n\t"                                                                               \
     "mov %[hi], #0\n\t"                                                                                      \
-    "ldmia %[p]!, {%[g0], %[g1]}\n\t"                                                                        \
+    "ldrd %[g0], %[g1], [%[p]], #8\n\t"                                                                     \
     "smlal %[lo], %[hi], %[g0], %[x0]\n\t"                                                                   \
     "smlal %[lo], %[hi], %[g1], %[x1]\n\t"                                                                   \
-    "ldmia %[p]!, {%[g0], %[g1]}\n\t"                                                                        \
+    "ldrd %[g0], %[g1], [%[p]], #8\n\t"                                                                     \
     "smlal %[lo], %[hi], %[g0], %[x2]\n\t"                                                                   \
     "smlal %[lo], %[hi], %[g1], %[x3]\n\t"                                                                   \
-    "ldmia %[p]!, {%[g0], %[g1]}\n\t"                                                                        \
+    "ldrd %[g0], %[g1], [%[p]], #8\n\t"                                                                     \
     "smlal %[lo], %[hi], %[g0], %[x4]\n\t"                                                                   \
     "smlal %[lo], %[hi], %[g1], %[x5]\n\t"                                                                   \
     "ldr %[g0], [%[p]], #4\n\t"                                                                              \

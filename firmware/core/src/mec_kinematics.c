@@ -51,9 +51,11 @@ void mec_kin_inverse(const mec_geom_t *geom, const mec_body_vel_t *nu, int32_t r
     int32_t *out = rate_q16;
     uint32_t lo;
     uint32_t hi;
-    uint32_t g0;
-    uint32_t g1;
-    uint32_t g2;
+    /* an LDM list must name its registers in ascending order (the assembler would reorder
+     * them, and the gains with them): fixed ones */
+    register uint32_t g0 __asm__("r8");
+    register uint32_t g1 __asm__("r9");
+    register uint32_t g2 __asm__("r10");
     __asm__(MEC_KIN_INVERSE_ROW MEC_KIN_INVERSE_ROW MEC_KIN_INVERSE_ROW MEC_KIN_INVERSE_ROW
             : [p] "+r"(p), [out] "+r"(out), [lo] "=&r"(lo), [hi] "=&r"(hi), [g0] "=&r"(g0), [g1] "=&r"(g1),
               [g2] "=&r"(g2), "=m"(*(int32_t(*)[MEC_WHEELS])rate_q16)
