@@ -544,6 +544,44 @@ def test_control_tick(arm: Arm, robot: tuple[dict, Any]) -> None:
             assert_same("mec_control_stop", hv("mec_ctl_t", ctl_h[0], buf.pointer), arm.get("mec_ctl_t", ctl_a))
 
 
+def test_slip_residual_at_its_clamp(arm: Arm) -> None:
+    """The tick's slip residual n . rate_meas where it is clamped to +-2^30 (16384 rad/s): a fast,
+    coarse-encoder robot whose wheels turn against each other along the null vector, every step
+    farther, so that the residual grows through the clamp, first one way, then the other; the
+    same outputs and state on every
+    CPU as on the host, and the clamp is reached."""
+    params = params_of("kit-100mm", motor_voltage_nom_mv=3_000, motor_speed_nom_mrad_s=2_000_000,
+                       gear_ratio_milli=1_000, supply_limit_mv=48_000, encoder_cpr=64, encoder_bits=32,
+                       control_period_us=500)
+    st, hg, ap, _ = geom_pair(arm, params)
+    assert st == 0
+    assert hg.rate_plaus_q16 == 2**30, "the plausibility limit must let the rates reach the clamp"
+    hp = fwp.params_struct(CORE, params)
+    counts = [1_000, 2_000_000, 3, 4_000_000_000]
+    pose_h = FFI.new("mec_pose_t *", {"x_q32_m": 0, "y_q32_m": 0, "heading": 0})
+    in_h = FFI.new("mec_ctl_input_t *", {"enc_counts": counts})
+    pose_a, in_a = arm.put("mec_pose_t", pose_h[0]), arm.put("mec_ctl_input_t", in_h[0])
+    ctl_h, ctl_a = FFI.new("mec_ctl_t *"), arm.r.alloc(LAYOUT.sizeof("mec_ctl_t"))
+    assert LIB.mec_control_init(ctl_h, hp, pose_h, in_h.enc_counts) == 0
+    assert arm.call("mec_control_init", ctl_a, ap, pose_a, in_a) == 0
+    out_h, out_a = FFI.new("mec_ctl_output_t *"), arm.r.alloc(LAYOUT.sizeof("mec_ctl_output_t"))
+    sign = [1 if n >= 0 else -1 for n in hg.null_q30]
+    clamped = {1: 0, -1: 0}
+    for k in list(range(1, 80)) + list(range(-1, -80, -1)):
+        counts = [(c + s * k) & 0xFFFF_FFFF for c, s in zip(counts, sign)]
+        in_h.enc_counts[0:4] = counts
+        arm.r.write(in_a, struct.pack("<4I", *counts))
+        st = LIB.mec_control_tick(ctl_h, in_h, out_h)
+        assert arm.call("mec_control_tick", ctl_a, in_a, out_a) == st
+        assert_same(f"mec_control_tick {k} output", hv("mec_ctl_output_t", out_h[0]), arm.get("mec_ctl_output_t", out_a))
+        assert_same(f"mec_control_tick {k} state", hv("mec_ctl_t", ctl_h[0]), arm.get("mec_ctl_t", ctl_a))
+        if st == 0:
+            acc = sum(n * r for n, r in zip(hg.null_q30, out_h.rate_meas_q16))
+            if abs(acc) >= 2**60:
+                clamped[1 if acc > 0 else -1] += 1
+    assert min(clamped.values()) > 10, f"the slip residual reached its clamp too rarely (ticks per sign: {clamped})"
+
+
 # ---- golden vectors --------------------------------------------------------------------------
 
 def _vector_texts() -> dict[str, str]:

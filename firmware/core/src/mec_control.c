@@ -301,6 +301,51 @@ static uint32_t pi_general(mec_ctl_t *ctl, mec_ctl_output_t *out)
     return flags;
 }
 
+/* The slip residual n . rate_meas in Q16 rad/s (|.| <= 2 2^30 2^30: fits), rounded and clamped
+ * to +-2^30 (saturating first would give the same). On ARMv7-M with gcc in assembly: four
+ * LDRDs and SMLALs from the rounding half 2^29; the clamp acts when the high word is outside
+ * [-2^28, 2^28) (the sum outside [-2^60, 2^60)): mec_ctl_rshr32_clamp(acc, 30, 30) bit for bit,
+ * 15 instructions where gcc's code for the C form takes about 24. */
+static inline int32_t slip_raw(const int32_t n[MEC_WHEELS], const int32_t rate[MEC_WHEELS])
+{
+#if MEC_FIX_MUL_16X16
+    return mec_ctl_rshr32_clamp(mec_ctl_dot4(n, rate), 30u, 30u);
+#elif defined(__GNUC__) && !defined(__clang__) && defined(__thumb2__)
+    uint32_t lo;
+    uint32_t hi;
+    uint32_t a0;
+    uint32_t a1;
+    uint32_t b0;
+    uint32_t b1;
+    __asm__("ldrd %[a0], %[a1], [%[n]]\n\t"
+            "ldrd %[b0], %[b1], [%[m]]\n\t"
+            "mov %[lo], #0x20000000\n\t"
+            "mov %[hi], #0\n\t"
+            "smlal %[lo], %[hi], %[a0], %[b0]\n\t"
+            "smlal %[lo], %[hi], %[a1], %[b1]\n\t"
+            "ldrd %[a0], %[a1], [%[n], #8]\n\t"
+            "ldrd %[b0], %[b1], [%[m], #8]\n\t"
+            "smlal %[lo], %[hi], %[a0], %[b0]\n\t"
+            "smlal %[lo], %[hi], %[a1], %[b1]\n\t"
+            "lsr %[lo], %[lo], #30\n\t"
+            "orr %[lo], %[lo], %[hi], lsl #2\n\t"
+            "add %[a0], %[hi], #0x10000000\n\t"
+            "cmp %[a0], #0x20000000\n\t"
+            "itt hs\n\t"
+            "mvnhs %[lo], #0xC0000000\n\t"
+            "eorhs %[lo], %[lo], %[hi], asr #31"
+            : [lo] "=&r"(lo), [hi] "=&r"(hi), [a0] "=&r"(a0), [a1] "=&r"(a1), [b0] "=&r"(b0), [b1] "=&r"(b1)
+            : [n] "r"(n), [m] "r"(rate), "m"(*(const int32_t(*)[MEC_WHEELS])n),
+              "m"(*(const int32_t(*)[MEC_WHEELS])rate)
+            : "cc");
+    return mec_s32_from_u32(lo);
+#else
+    const int64_t acc = mec_ctl_mul64(n[0], rate[0]) + mec_ctl_mul64(n[1], rate[1]) + mec_ctl_mul64(n[2], rate[2]) +
+                        mec_ctl_mul64(n[3], rate[3]);
+    return mec_ctl_rshr32_clamp(acc, 30u, 30u);
+#endif
+}
+
 mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl_output_t *out)
 {
     const mec_geom_t *g;
@@ -413,15 +458,7 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
      * +-2^14 rad/s like the rates and low-passed; a refused step holds the filter */
     st = (bad != 0u) ? mec_odom_refuse(&ctl->odom, in->enc_counts) : mec_odom_update(&ctl->odom, in->enc_counts);
     if (st == MEC_OK) {
-#if MEC_FIX_MUL_16X16
-        const int64_t acc = mec_ctl_dot4(g->null_q30, out->rate_meas_q16);
-#else
-        const int64_t acc = mec_ctl_mul64(g->null_q30[0], out->rate_meas_q16[0]) +
-                            mec_ctl_mul64(g->null_q30[1], out->rate_meas_q16[1]) +
-                            mec_ctl_mul64(g->null_q30[2], out->rate_meas_q16[2]) +
-                            mec_ctl_mul64(g->null_q30[3], out->rate_meas_q16[3]);
-#endif
-        const int32_t raw = mec_ctl_rshr32_clamp(acc, 30u, 30u); /* saturate, then clamp: the same */
+        const int32_t raw = slip_raw(g->null_q30, out->rate_meas_q16);
         /* both within +-2^30: the difference fits */
         ctl->slip_filt_q16 += mec_ctl_rshr_s32(raw - ctl->slip_filt_q16, (uint32_t)MEC_CTL_SLIP_FILTER_SHIFT);
     }
