@@ -222,6 +222,10 @@ mec_status_t mec_odom_refuse(mec_odom_t *odom, const uint32_t counts[MEC_WHEELS]
  * floor(s1 / 2^16), and everything but the final h1 2^16 stays in 32 bits. The same value as
  * the 64-bit products, bit for bit.
  */
+#if MEC_CTL_DOT_ASM
+/* the assembly below takes hi[] at offsets 0..12 and lo[] at 16..28 */
+typedef char mec_odom_row_lo_follows_hi[(offsetof(mec_odom_gain_row_t, lo) == 16u) ? 1 : -1];
+#endif
 static MEC_CTL_NOINLINE int64_t mec_odom_row_small(const mec_odom_gain_row_t *row,
                                                    const int32_t d[MEC_WHEELS], uint32_t bias,
                                                    uint32_t *low)
@@ -231,6 +235,41 @@ static MEC_CTL_NOINLINE int64_t mec_odom_row_small(const mec_odom_gain_row_t *ro
     int32_t l1 = 0;
     int32_t l0 = 0;
     int32_t s1;
+#if MEC_CTL_DOT_ASM
+    /* the same sums in assembly: each gain word loaded once per limb, each delta once, 17
+     * instructions a wheel where gcc's code for the loop takes about 25 (all eight low
+     * registers in use) */
+    uint32_t t0;
+    uint32_t t1;
+#define MEC_ODOM_ROW_SMALL_WHEEL(first, doff, hoff, loff)                                                   \
+    "ldr %[t1], [%[d], #" doff "]\n\t"                                                                     \
+    "ldr %[t0], [%[row], #" hoff "]\n\t"                                                                   \
+    "asrs %[t0], %[t0], #16\n\t"                                                                          \
+    "muls %[t0], %[t1], %[t0]\n\t" first("h1")                                                           \
+    "ldr %[t0], [%[row], #" hoff "]\n\t"                                                                   \
+    "uxth %[t0], %[t0]\n\t"                                                                               \
+    "muls %[t0], %[t1], %[t0]\n\t" first("h0")                                                           \
+    "ldr %[t0], [%[row], #" loff "]\n\t"                                                                   \
+    "asrs %[t0], %[t0], #16\n\t"                                                                          \
+    "muls %[t0], %[t1], %[t0]\n\t" first("l1")                                                           \
+    "ldr %[t0], [%[row], #" loff "]\n\t"                                                                   \
+    "uxth %[t0], %[t0]\n\t"                                                                               \
+    "muls %[t0], %[t1], %[t0]\n\t" first("l0")
+#define MEC_ODOM_ROW_SMALL_SET(acc) "movs %[" acc "], %[t0]\n\t"
+#define MEC_ODOM_ROW_SMALL_ADD(acc) "adds %[" acc "], %[" acc "], %[t0]\n\t"
+    __asm__(".syntax unified\n\t"
+            MEC_ODOM_ROW_SMALL_WHEEL(MEC_ODOM_ROW_SMALL_SET, "0", "0", "16")
+            MEC_ODOM_ROW_SMALL_WHEEL(MEC_ODOM_ROW_SMALL_ADD, "4", "4", "20")
+            MEC_ODOM_ROW_SMALL_WHEEL(MEC_ODOM_ROW_SMALL_ADD, "8", "8", "24")
+            MEC_ODOM_ROW_SMALL_WHEEL(MEC_ODOM_ROW_SMALL_ADD, "12", "12", "28")
+            ".syntax divided"
+            : [h1] "=&l"(h1), [h0] "=&l"(h0), [l1] "=&l"(l1), [l0] "=&l"(l0), [t0] "=&l"(t0), [t1] "=&l"(t1)
+            : [row] "l"(row), [d] "l"(d), "m"(*row), "m"(*(const int32_t(*)[MEC_WHEELS])d)
+            : "cc");
+#undef MEC_ODOM_ROW_SMALL_WHEEL
+#undef MEC_ODOM_ROW_SMALL_SET
+#undef MEC_ODOM_ROW_SMALL_ADD
+#else
     size_t i;
     MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; i++) {
@@ -240,6 +279,7 @@ static MEC_CTL_NOINLINE int64_t mec_odom_row_small(const mec_odom_gain_row_t *ro
         l1 += di * mec_ctl_asr16(row->lo[i]);
         l0 += di * (int32_t)((uint32_t)row->lo[i] & 0xFFFFu);
     }
+#endif
     s1 = l1 + mec_ctl_asr16(l0) + (int32_t)(bias >> 16);
     *low = ((uint32_t)s1 << 16) | ((uint32_t)l0 & 0xFFFFu);
     return (int64_t)h1 * 65536 + (h0 + mec_ctl_asr16(s1));
