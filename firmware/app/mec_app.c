@@ -656,7 +656,7 @@ mec_status_t mec_app_tick(mec_app_t *app, const uint32_t counts[MEC_WHEELS], mec
     }
     memcpy(in.enc_counts, counts, sizeof in.enc_counts);
     memcpy(app->counts, counts, sizeof app->counts);
-    st = mec_control_tick(&app->ctl, &in, out);
+    st = mec_control_cycle(&app->ctl, &in, out);
     app->now_us += app->ctl.geom.period_us;
     if (st == MEC_ERR_ODOM_DELTA || st == MEC_ERR_ODOM_STEP) {
         raise_fault(app, MEC_APP_FAULT_ENCODER, -st);

@@ -532,12 +532,13 @@ def test_control_tick(arm: Arm, robot: tuple[dict, Any]) -> None:
             counts = [int((c + d) & 0xFFFF_FFFF) for c, d in zip(counts, delta)]
             in_h.enc_counts[0:4] = counts
             arm.r.write(in_a, struct.pack("<4I", *counts))
-            st = LIB.mec_control_tick(ctl_h, in_h, out_h)
-            assert arm.call("mec_control_tick", ctl_a, in_a, out_a) == st
-            assert_same(f"mec_control_tick {case}/{k} output", hv("mec_ctl_output_t", out_h[0]),
-                        arm.get("mec_ctl_output_t", out_a))
-            assert_same(f"mec_control_tick {case}/{k} state", hv("mec_ctl_t", ctl_h[0], buf.pointer),
-                        arm.get("mec_ctl_t", ctl_a))
+            for fn in ("mec_control_tick", "mec_control_odometry"):  # the period's two calls
+                st = getattr(LIB, fn)(ctl_h, in_h, out_h)
+                assert arm.call(fn, ctl_a, in_a, out_a) == st
+                assert_same(f"{fn} {case}/{k} output", hv("mec_ctl_output_t", out_h[0]),
+                            arm.get("mec_ctl_output_t", out_a))
+                assert_same(f"{fn} {case}/{k} state", hv("mec_ctl_t", ctl_h[0], buf.pointer),
+                            arm.get("mec_ctl_t", ctl_a))
         if case == 0:
             LIB.mec_control_stop(ctl_h)
             arm.call("mec_control_stop", ctl_a)
@@ -545,7 +546,7 @@ def test_control_tick(arm: Arm, robot: tuple[dict, Any]) -> None:
 
 
 def test_slip_residual_at_its_clamp(arm: Arm) -> None:
-    """The tick's slip residual n . rate_meas where it is clamped to +-2^30 (16384 rad/s): a fast,
+    """The slip residual n . rate_meas where it is clamped to +-2^30 (16384 rad/s): a fast,
     coarse-encoder robot whose wheels turn against each other along the null vector, every step
     farther, so that the residual grows through the clamp, first one way, then the other; the
     same outputs and state on every
@@ -571,10 +572,11 @@ def test_slip_residual_at_its_clamp(arm: Arm) -> None:
         counts = [(c + s * k) & 0xFFFF_FFFF for c, s in zip(counts, sign)]
         in_h.enc_counts[0:4] = counts
         arm.r.write(in_a, struct.pack("<4I", *counts))
-        st = LIB.mec_control_tick(ctl_h, in_h, out_h)
-        assert arm.call("mec_control_tick", ctl_a, in_a, out_a) == st
-        assert_same(f"mec_control_tick {k} output", hv("mec_ctl_output_t", out_h[0]), arm.get("mec_ctl_output_t", out_a))
-        assert_same(f"mec_control_tick {k} state", hv("mec_ctl_t", ctl_h[0]), arm.get("mec_ctl_t", ctl_a))
+        for fn in ("mec_control_tick", "mec_control_odometry"):
+            st = getattr(LIB, fn)(ctl_h, in_h, out_h)
+            assert arm.call(fn, ctl_a, in_a, out_a) == st
+            assert_same(f"{fn} {k} output", hv("mec_ctl_output_t", out_h[0]), arm.get("mec_ctl_output_t", out_a))
+            assert_same(f"{fn} {k} state", hv("mec_ctl_t", ctl_h[0]), arm.get("mec_ctl_t", ctl_a))
         if st == 0:
             acc = sum(n * r for n, r in zip(hg.null_q30, out_h.rate_meas_q16))
             if abs(acc) >= 2**60:

@@ -1,7 +1,7 @@
 """The control tick (mec_control.h) against the model, in the world frame.
 
 A trajectory anywhere within 1 km of the origin, at any heading, runs through
-``mec_control_tick``; at every tick the core's own world reference (decoded) is handed to the
+``mec_control_cycle`` (the tick and its odometry step); at every tick the core's own world reference (decoded) is handed to the
 model, which gives the body velocity, the wheel rates and the minimum-energy voltages:
 
 - wheel rates within 1e-4 rad/s and feedforward voltages within 1 mV (unsaturated ticks);
@@ -86,7 +86,7 @@ def run(ctl, params, start, arr, count, total_us, check):
     snap = FFI.new("mec_ctl_snapshot_t *")
     n_ticks = total_us // params["control_period_us"]
     for _ in range(n_ticks):
-        assert LIB.mec_control_tick(ctl, inp, out) == LIB.MEC_OK
+        assert LIB.mec_control_cycle(ctl, inp, out) == LIB.MEC_OK
         # the telemetry of the tick (reference, body-frame reference) comes from the snapshot
         assert LIB.mec_control_snapshot(ctl, snap) == LIB.MEC_OK
         check(out, snap)
@@ -303,13 +303,16 @@ def test_null_pointers_of_the_tick_and_geometry():
     ctl = controller(params)
     inp = FFI.new("mec_ctl_input_t *")
     out = FFI.new("mec_ctl_output_t *")
-    assert LIB.mec_control_tick(FFI.NULL, inp, out) == LIB.MEC_ERR_NULL
-    assert LIB.mec_control_tick(ctl, FFI.NULL, out) == LIB.MEC_ERR_NULL
-    assert LIB.mec_control_tick(ctl, inp, FFI.NULL) == LIB.MEC_ERR_NULL
+    for fn in (LIB.mec_control_tick, LIB.mec_control_odometry, LIB.mec_control_cycle):
+        before = bytes(FFI.buffer(ctl))
+        assert fn(FFI.NULL, inp, out) == LIB.MEC_ERR_NULL
+        assert fn(ctl, FFI.NULL, out) == LIB.MEC_ERR_NULL
+        assert fn(ctl, inp, FFI.NULL) == LIB.MEC_ERR_NULL
+        assert bytes(FFI.buffer(ctl)) == before
     assert LIB.mec_geom_compute(FFI.NULL, FFI.new("mec_geom_t *")) == LIB.MEC_ERR_NULL
     assert LIB.mec_geom_compute(fwp.params_struct(CORE, params), FFI.NULL) == LIB.MEC_ERR_NULL
     # Idle: zero voltages and the idle flag.
-    assert LIB.mec_control_tick(ctl, inp, out) == LIB.MEC_OK
+    assert LIB.mec_control_cycle(ctl, inp, out) == LIB.MEC_OK
     assert list(out.volt_q16) == [0, 0, 0, 0] and out.flags & LIB.MEC_CTL_FLAG_IDLE
 
 
@@ -374,7 +377,7 @@ def test_slip_flag_follows_the_filtered_residual_and_its_threshold():
         counts += delta
         for i in range(4):
             inp.enc_counts[i] = int(counts[i]) % 2**32
-        assert LIB.mec_control_tick(ctl, inp, out) == LIB.MEC_OK
+        assert LIB.mec_control_cycle(ctl, inp, out) == LIB.MEC_OK
         assert LIB.mec_control_snapshot(ctl, snap) == LIB.MEC_OK
         residual = float(delta @ n) * per_count
         assert abs(snap.slip_step_q16_rad_s / 2**16 - residual) <= TOL_RATE_RAD_S

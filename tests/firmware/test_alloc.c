@@ -119,7 +119,7 @@ static void test_ff_not_fused(void **state)
         assert_int_equal(mec_control_start(&ctl, &start, &seg, 1u, NULL), MEC_OK);
         memset(&in, 0, sizeof in);
         for (t = 0; t < 60; ++t) {
-            assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+            assert_int_equal(mec_control_cycle(&ctl, &in, &out), MEC_OK);
             assert_int_equal(mec_control_snapshot(&ctl, &snap), MEC_OK);
             mec_alloc_torques(&ctl.geom, &snap.nu_ref, &snap.acc_ref, torque);
             mec_alloc_voltages(&ctl.geom, torque, out.rate_ref_q16, volt);

@@ -165,7 +165,7 @@ static void run(mec_ctl_t *ctl, plant_t *pl, int bits, int ticks, run_t *r)
         double u[4];
         int i;
         plant_counts(pl, in.enc_counts, bits);
-        assert_int_equal(mec_control_tick(ctl, &in, &out), MEC_OK);
+        assert_int_equal(mec_control_cycle(ctl, &in, &out), MEC_OK);
         r->flags_or |= out.flags;
         for (i = 0; i < 4; ++i) {
             u[i] = out.volt_q16[i] / 65536.0;
@@ -288,7 +288,7 @@ static void test_idle_and_faults(void **state)
     for (t = 0; t < 1500; ++t) {
         double u[4] = {0, 0, 0, 0};
         plant_counts(&pl, in.enc_counts, 16);
-        assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+        assert_int_equal(mec_control_cycle(&ctl, &in, &out), MEC_OK);
         assert_true(out.flags & MEC_CTL_FLAG_IDLE);
         for (i = 0; i < 4; ++i) assert_int_equal(out.volt_q16[i], 0);
         plant_step(&pl, u, 1e-3);
@@ -303,16 +303,16 @@ static void test_idle_and_faults(void **state)
     p.encoder_bits = 32;
     assert_int_equal(mec_control_set_params(&ctl, &p), MEC_OK);
     for (i = 0; i < 4; ++i) in.enc_counts[i] = ctl.odom.last_counts[i] + (uint32_t)MEC_ODOM_MAX_DELTA_COUNTS + 1u;
-    assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_ERR_ODOM_DELTA);
+    assert_int_equal(mec_control_cycle(&ctl, &in, &out), MEC_ERR_ODOM_DELTA);
     assert_int_equal(out.status, MEC_ERR_ODOM_DELTA);
     assert_true(out.flags & MEC_CTL_FLAG_ODOM_FAULT);
     assert_int_equal(ctl.odom_faults, 1u);
     for (i = 0; i < 4; ++i) assert_int_equal(out.volt_q16[i], 0);
     /* the next tick from the new counts is fine again */
-    assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
-    assert_int_equal(mec_control_tick(NULL, &in, &out), MEC_ERR_NULL);
-    assert_int_equal(mec_control_tick(&ctl, NULL, &out), MEC_ERR_NULL);
-    assert_int_equal(mec_control_tick(&ctl, &in, NULL), MEC_ERR_NULL);
+    assert_int_equal(mec_control_cycle(&ctl, &in, &out), MEC_OK);
+    assert_int_equal(mec_control_cycle(NULL, &in, &out), MEC_ERR_NULL);
+    assert_int_equal(mec_control_cycle(&ctl, NULL, &out), MEC_ERR_NULL);
+    assert_int_equal(mec_control_cycle(&ctl, &in, NULL), MEC_ERR_NULL);
 }
 
 static void test_atomic_set_and_start(void **state)
@@ -384,8 +384,8 @@ static void test_deterministic_and_stop(void **state)
         memset(&oa, 0, sizeof oa);
         memset(&ob, 0x77, sizeof ob);
         plant_counts(&pl, in.enc_counts, 32);
-        assert_int_equal(mec_control_tick(&a, &in, &oa), MEC_OK);
-        assert_int_equal(mec_control_tick(&b, &in, &ob), MEC_OK);
+        assert_int_equal(mec_control_cycle(&a, &in, &oa), MEC_OK);
+        assert_int_equal(mec_control_cycle(&b, &in, &ob), MEC_OK);
         assert_memory_equal(oa.volt_q16, ob.volt_q16, sizeof oa.volt_q16);
         assert_memory_equal(oa.rate_ref_q16, ob.rate_ref_q16, sizeof oa.rate_ref_q16);
         {
@@ -412,7 +412,7 @@ static void test_deterministic_and_stop(void **state)
         mec_ctl_output_t o;
         int i;
         plant_counts(&pl, in.enc_counts, 32);
-        assert_int_equal(mec_control_tick(&a, &in, &o), MEC_OK);
+        assert_int_equal(mec_control_cycle(&a, &in, &o), MEC_OK);
         assert_true(o.flags & MEC_CTL_FLAG_IDLE);
         for (i = 0; i < 4; ++i) {
             assert_int_equal(o.volt_q16[i], 0);
@@ -482,7 +482,7 @@ static void test_snapshot_matches_tick(void **state)
             int i, k;
             mec_traj_eval(&before, &want);
             plant_counts(&pl, in.enc_counts, 32);
-            assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+            assert_int_equal(mec_control_cycle(&ctl, &in, &out), MEC_OK);
             for (i = 0; i < 4; ++i) u[i] = out.volt_q16[i] / 65536.0;
             plant_step(&pl, u, 1e-3);
             /* every tick near a segment switch, a sample elsewhere (a recomputed segment costs) */
@@ -539,7 +539,7 @@ static void test_snapshot_matches_tick(void **state)
             pl.nu[0] = 0.5;
             plant_step(&pl, (double[4]){0, 0, 0, 0}, 1e-3);
             plant_counts(&pl, in.enc_counts, 32);
-            assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+            assert_int_equal(mec_control_cycle(&ctl, &in, &out), MEC_OK);
             assert_int_equal(mec_control_snapshot(&ctl, &snap), MEC_OK);
             assert_true(snap.ref.x_q32_m == pose.x_q32_m && snap.ref.y_q32_m == pose.y_q32_m);
             assert_true(snap.ref.psi == mec_pose_heading(&pose));
@@ -618,7 +618,7 @@ static void test_tick_shortcuts(void **state)
                 assert_int_equal(want.vx_q24_m_s, w[0]);
                 assert_int_equal(want.ay_q20_m_s2, w[3]);
                 for (i = 0; i < 4; ++i) in.enc_counts[i] = ctl.odom.last_counts[i]; /* standing still */
-                assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+                assert_int_equal(mec_control_cycle(&ctl, &in, &out), MEC_OK);
                 {
                     const int slow = (llabs((long long)w[0]) >= B) || (llabs((long long)w[1]) >= B) ||
                                      (llabs((long long)w[2]) >= B) || (llabs((long long)w[3]) >= B);
@@ -658,7 +658,7 @@ static void test_tick_shortcuts(void **state)
             for (i = 0; i < 4; ++i) {
                 in.enc_counts[i] = (ctl.odom.last_counts[i] + (uint32_t)deltas[di][i]) & 0xFFFFu;
             }
-            (void)mec_control_tick(&ctl, &in, &out); /* odometry may refuse such a step */
+            (void)mec_control_cycle(&ctl, &in, &out); /* odometry may refuse such a step */
             for (i = 0; i < 4; ++i) {
                 const int64_t r = (int64_t)deltas[di][i] * ctl.geom.rate_per_count_q16;
                 const int64_t want = (r > (1 << 30) - 1) ? (1 << 30) - 1 : (r < -(1 << 30)) ? -(1 << 30) : r;
@@ -768,7 +768,7 @@ static void test_slip_flag(void **state)
                 const double extra = 8.0 * t * 1e-3 * pl.cpr / (2.0 * PI);
                 in.enc_counts[0] += (uint32_t)(int64_t)floor(extra);
             }
-            assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+            assert_int_equal(mec_control_cycle(&ctl, &in, &out), MEC_OK);
             assert_int_equal(mec_control_snapshot(&ctl, &snap), MEC_OK);
             if (abs(snap.slip_step_q16_rad_s) > ctl.geom.slip_threshold_q16) ++step_over;
             if (out.flags & MEC_CTL_FLAG_SLIP) {
@@ -831,21 +831,129 @@ static void test_encoder_plausibility(void **state)
             uint32_t faults0;
             for (i = 0; i < 4; ++i) in.enc_counts[i] = ctl.odom.last_counts[i];
             in.enc_counts[2] = (ctl.odom.last_counts[2] + (uint32_t)(sign * dmax)) & mask;
-            assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+            assert_int_equal(mec_control_cycle(&ctl, &in, &out), MEC_OK);
             assert_false(out.flags & MEC_CTL_FLAG_ODOM_FAULT);
             before = ctl.odom.pose;
             faults0 = ctl.odom_faults;
             in.enc_counts[2] = (ctl.odom.last_counts[2] + (uint32_t)(sign * (dmax + 1))) & mask;
-            assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_ERR_ODOM_DELTA);
+            assert_int_equal(mec_control_cycle(&ctl, &in, &out), MEC_ERR_ODOM_DELTA);
             assert_int_equal(out.status, MEC_ERR_ODOM_DELTA);
             assert_true(out.flags & MEC_CTL_FLAG_ODOM_FAULT);
             assert_int_equal(ctl.odom_faults, faults0 + 1u);
             assert_memory_equal(&ctl.odom.pose, &before, sizeof before);
             for (i = 0; i < 4; ++i) assert_int_equal(out.volt_q16[i], 0);
             /* resynchronised: no motion from the new counts is a good step */
-            assert_int_equal(mec_control_tick(&ctl, &in, &out), MEC_OK);
+            assert_int_equal(mec_control_cycle(&ctl, &in, &out), MEC_OK);
             assert_memory_equal(&ctl.odom.pose, &before, sizeof before);
         }
+    }
+}
+
+/*
+ * The period's two calls: mec_control_tick then mec_control_odometry give, bit for bit, what
+ * mec_control_cycle gives, and the tick's voltages are final before the odometry step runs.
+ * Misuse gets MEC_ERR_STATE: an odometry step without a tick changes nothing; a tick whose last
+ * period had no odometry step commands zero and holds the integrators, and the odometry step
+ * after it integrates the counts of both periods. A step odometry refuses with plausible
+ * rates (more than 0.5 m in one period) zeroes the voltages the tick computed.
+ */
+static void test_tick_then_odometry(void **state)
+{
+    mec_robot_params_t p;
+    mec_ctl_t a, b;
+    plant_t pl;
+    mec_traj_point_t start;
+    mec_traj_segment_t segs[3];
+    int t, i;
+    (void)state;
+    robot_general(&p);
+    make_ctl(&a, &p, &pl);
+    (void)make_traj(&start, segs, 1.5, 3.0);
+    assert_int_equal(mec_control_start(&a, &start, segs, 3, NULL), MEC_OK);
+    b = a;
+    for (t = 0; t < 1500; ++t) {
+        mec_ctl_input_t in;
+        mec_ctl_output_t oa, ob;
+        int32_t after_tick[4];
+        double u[4];
+        memset(&oa, 0x55, sizeof oa);
+        memset(&ob, 0x55, sizeof ob);
+        plant_counts(&pl, in.enc_counts, 32);
+        assert_int_equal(mec_control_cycle(&a, &in, &oa), MEC_OK);
+        assert_int_equal(mec_control_tick(&b, &in, &ob), MEC_OK);
+        memcpy(after_tick, ob.volt_q16, sizeof after_tick);
+        assert_int_equal(mec_control_odometry(&b, &in, &ob), MEC_OK);
+        assert_memory_equal(&oa, &ob, sizeof oa);
+        assert_memory_equal(after_tick, ob.volt_q16, sizeof after_tick);
+        assert_memory_equal(&a, &b, sizeof a);
+        for (i = 0; i < 4; ++i) u[i] = oa.volt_q16[i] / 65536.0;
+        plant_step(&pl, u, 1e-3);
+    }
+    assert_true(a.slip_filt_q16 != 0 || a.odom.pose.x_q32_m != 0); /* the steps did run */
+    {
+        mec_ctl_input_t in;
+        mec_ctl_output_t o;
+        mec_ctl_t before;
+        mec_pose_t pose_before;
+        int32_t integ[4];
+        plant_counts(&pl, in.enc_counts, 32);
+        /* an odometry step with no tick since the last one: refused, nothing changes */
+        before = b;
+        memset(&o, 0, sizeof o);
+        assert_int_equal(mec_control_odometry(&b, &in, &o), MEC_ERR_STATE);
+        assert_memory_equal(&before, &b, sizeof b);
+        /* two ticks without the odometry step between them: the second commands nothing */
+        assert_int_equal(mec_control_tick(&b, &in, &o), MEC_OK);
+        pose_before = b.odom.pose;
+        memcpy(integ, b.integ_q24, sizeof integ);
+        for (i = 0; i < 4; ++i) in.enc_counts[i] += 3u;
+        assert_int_equal(mec_control_tick(&b, &in, &o), MEC_ERR_STATE);
+        assert_int_equal(o.status, MEC_ERR_STATE);
+        assert_true(o.flags & MEC_CTL_FLAG_ODOM_FAULT);
+        for (i = 0; i < 4; ++i) assert_int_equal(o.volt_q16[i], 0);
+        assert_memory_equal(integ, b.integ_q24, sizeof integ);
+        /* the odometry step takes both periods' counts: the pose moves, nothing is refused */
+        assert_int_equal(mec_control_odometry(&b, &in, &o), MEC_OK);
+        assert_int_equal(o.status, MEC_ERR_STATE); /* the period's status stays the tick's */
+        assert_memory_equal(b.odom.last_counts, in.enc_counts, sizeof in.enc_counts);
+        assert_true(memcmp(&pose_before, &b.odom.pose, sizeof pose_before) != 0);
+        assert_int_equal(b.odom_faults, 0u);
+        /* and the next period is a normal one */
+        assert_int_equal(mec_control_cycle(&b, &in, &o), MEC_OK);
+        assert_false(o.flags & MEC_CTL_FLAG_ODOM_FAULT);
+    }
+
+    /* A fast robot whose plausibility limit is the 16384 rad/s clamp: 122 counts of a 64-count
+     * encoder in 1 ms on every wheel is 12,000 rad/s, plausible, but 0.6 m along x in one
+     * period, a step odometry refuses. */
+    robot_kit(&p);
+    p.motor_voltage_nom_mv = 3000;
+    p.motor_speed_nom_mrad_s = 2000000;
+    p.gear_ratio_milli = 1000;
+    p.supply_limit_mv = 48000;
+    p.encoder_cpr = 64;
+    p.encoder_bits = 32;
+    p.control_period_us = 1000;
+    make_ctl(&a, &p, &pl);
+    assert_int_equal(a.geom.rate_plaus_q16, 1 << 30);
+    assert_int_equal(mec_control_start(&a, &start, segs, 3, NULL), MEC_OK);
+    {
+        mec_ctl_input_t in;
+        mec_ctl_output_t o;
+        const mec_pose_t pose_before = a.odom.pose;
+        int any = 0;
+        for (i = 0; i < 4; ++i) in.enc_counts[i] = a.odom.last_counts[i] + 122u;
+        assert_int_equal(mec_control_tick(&a, &in, &o), MEC_OK);
+        for (i = 0; i < 4; ++i) any |= (o.volt_q16[i] != 0);
+        assert_true(any); /* the tick commands: the rates are plausible */
+        assert_false(o.flags & MEC_CTL_FLAG_ODOM_FAULT);
+        assert_int_equal(mec_control_odometry(&a, &in, &o), MEC_ERR_ODOM_STEP);
+        assert_int_equal(o.status, MEC_ERR_ODOM_STEP);
+        assert_true(o.flags & MEC_CTL_FLAG_ODOM_FAULT);
+        for (i = 0; i < 4; ++i) assert_int_equal(o.volt_q16[i], 0);
+        assert_int_equal(a.odom_faults, 1u);
+        assert_memory_equal(&pose_before, &a.odom.pose, sizeof pose_before);
+        assert_memory_equal(a.odom.last_counts, in.enc_counts, sizeof in.enc_counts);
     }
 }
 
@@ -896,7 +1004,7 @@ static void test_pi_law(void **state)
                 in.enc_counts[i] = (p.encoder_bits == 16) ? (counts[i] & 0xFFFFu) : counts[i];
                 integ0[i] = ctl.integ_q24[i];
             }
-            if (mec_control_tick(&ctl, &in, &out) != MEC_OK) continue;
+            if (mec_control_cycle(&ctl, &in, &out) != MEC_OK) continue;
             sat = out.flags & (MEC_CTL_FLAG_SAT_NULL | MEC_CTL_FLAG_SAT_SCALED);
             for (i = 0; i < 4; ++i) {
                 const int64_t r = out.rate_ref_q16[i];
@@ -940,6 +1048,7 @@ int main(void)
         cmocka_unit_test(test_atomic_set_and_start),
         cmocka_unit_test(test_deterministic_and_stop),
         cmocka_unit_test(test_pi_law),
+        cmocka_unit_test(test_tick_then_odometry),
         cmocka_unit_test(test_encoder_plausibility),
         cmocka_unit_test(test_snapshot_matches_tick),
         cmocka_unit_test(test_traj_eval_parts),

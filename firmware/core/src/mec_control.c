@@ -453,19 +453,15 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         }
     }
 
-    /* 9 (first, so that a refused step can zero this tick's command): odometry, then the slip
-     * residual of the measured rates, n . rate_meas (|.| <= 2 2^30 2^30: fits), clamped to
-     * +-2^14 rad/s like the rates and low-passed; a refused step holds the filter */
-    st = (bad != 0u) ? mec_odom_refuse(&ctl->odom, in->enc_counts) : mec_odom_update(&ctl->odom, in->enc_counts);
-    if (st == MEC_OK) {
-        const int32_t raw = slip_raw(g->null_q30, out->rate_meas_q16);
-        /* both within +-2^30: the difference fits */
-        ctl->slip_filt_q16 += mec_ctl_rshr_s32(raw - ctl->slip_filt_q16, (uint32_t)MEC_CTL_SLIP_FILTER_SHIFT);
+    /* The verdict on this period's counts, for the odometry step that follows; and the
+     * sequence: the last tick's odometry step must have run (mec_control_odometry sets
+     * odom_seq to ticks), or the deltas above span more than one period. */
+    st = (bad != 0u) ? MEC_ERR_ODOM_DELTA : MEC_OK;
+    ctl->meas_status = st;
+    if (ctl->odom_seq != ctl->ticks) {
+        st = MEC_ERR_STATE;
     }
-    out->slip_q16_rad_s = ctl->slip_filt_q16;
-    if ((g->slip_flag_q16 > 0) && (mec_abs_sat_s32(ctl->slip_filt_q16) > g->slip_flag_q16)) {
-        flags |= MEC_CTL_FLAG_SLIP;
-    }
+    out->slip_q16_rad_s = ctl->slip_filt_q16; /* the odometry step updates it */
 
     if ((ctl->mode != MEC_CTL_RUN) || (st != MEC_OK)) {
         for (i = 0; i < MEC_WHEELS; ++i) {
@@ -473,7 +469,6 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
         }
         if (st != MEC_OK) {
             flags |= MEC_CTL_FLAG_ODOM_FAULT;
-            ctl->odom_faults += 1u;
         }
     } else if (g->pi_fast) {
         flags |= pi_fast(ctl, out);
@@ -483,10 +478,57 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
 
     ctl->ticks += 1u;
     ctl->last_tick = 1 + ctl->mode;
-    ctl->last_status = st;
     out->flags = flags;
     out->status = st;
     return st;
+}
+
+mec_status_t mec_control_odometry(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl_output_t *out)
+{
+    const mec_geom_t *g;
+    mec_status_t st;
+    if ((ctl == NULL) || (in == NULL) || (out == NULL)) {
+        return MEC_ERR_NULL;
+    }
+    if (ctl->odom_seq == ctl->ticks) {
+        return MEC_ERR_STATE; /* no tick since the last odometry step: nothing changes */
+    }
+    g = &ctl->geom;
+    ctl->odom_seq = ctl->ticks;
+    /* the slip residual of the measured rates, n . rate_meas (|.| <= 2 2^30 2^30: fits),
+     * clamped to +-2^14 rad/s like the rates and low-passed; a refused step holds the filter */
+    st = (ctl->meas_status != MEC_OK) ? mec_odom_refuse(&ctl->odom, in->enc_counts)
+                                      : mec_odom_update(&ctl->odom, in->enc_counts);
+    if (st == MEC_OK) {
+        const int32_t raw = slip_raw(g->null_q30, out->rate_meas_q16);
+        /* both within +-2^30: the difference fits */
+        ctl->slip_filt_q16 += mec_ctl_rshr_s32(raw - ctl->slip_filt_q16, (uint32_t)MEC_CTL_SLIP_FILTER_SHIFT);
+    } else {
+        int i;
+        /* no command from refused counts (the tick has zeroed it already when it found them
+         * implausible) */
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            out->volt_q16[i] = 0;
+        }
+        out->flags |= MEC_CTL_FLAG_ODOM_FAULT;
+        ctl->odom_faults += 1u;
+    }
+    out->slip_q16_rad_s = ctl->slip_filt_q16;
+    if ((g->slip_flag_q16 > 0) && (mec_abs_sat_s32(ctl->slip_filt_q16) > g->slip_flag_q16)) {
+        out->flags |= MEC_CTL_FLAG_SLIP;
+    }
+    ctl->last_status = st;
+    if (out->status == MEC_OK) {
+        out->status = st;
+    }
+    return st;
+}
+
+mec_status_t mec_control_cycle(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl_output_t *out)
+{
+    const mec_status_t st = mec_control_tick(ctl, in, out);
+    const mec_status_t ost = (st == MEC_ERR_NULL) ? st : mec_control_odometry(ctl, in, out);
+    return (st != MEC_OK) ? st : ost;
 }
 
 /* ---- telemetry of the last tick ----------------------------------------------------------- */

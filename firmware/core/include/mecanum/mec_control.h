@@ -1,27 +1,34 @@
 /*
  * mec_control.h - the control tick: reference, world-to-body, inverse kinematics, feedforward
- * allocation, per-wheel rate PI with anti-windup, supply saturation, odometry, outputs.
+ * allocation, per-wheel rate PI with anti-windup, supply saturation, outputs; and the
+ * odometry step that follows it in each period.
  *
- * The controller is one struct owned by the caller (no globals, no allocation); the tick is a
- * function of (controller state, inputs) to (new state, outputs). Stages of one tick:
+ * The controller is one struct owned by the caller (no globals, no allocation). A period is
+ * two calls on the same encoder counts: mec_control_tick, which turns the reference and the
+ * measured wheel rates into the voltages to apply, then mec_control_odometry, which turns the
+ * count deltas into the pose and the slip signal (mec_control_cycle makes both calls). The
+ * split lets the board write the voltages before the pose bookkeeping, and makes each part's
+ * cost visible on its own. Stages of one period:
  *  1. reference: the trajectory evaluated at the current time (held when finished; zero
  *     motion when idle), then time advances by one period;
  *  2. world to body: nu = (Rot(-psi_ref) (x_dot, y_dot), psi_dot), body acceleration
  *     a = Rot(-psi_ref) (x_ddot, y_ddot), omega_dot = psi_ddot;
  *  3. inverse kinematics: rate_ref = K nu;
  *  4. feedforward: minimum-energy torques and voltages (mec_alloc.h);
- *  5. measured wheel rates from the count deltas of this period, and their plausibility: a
- *     rate beyond mec_geom_t.rate_plaus_q16 (MEC_GEOM_RATE_MARGIN times the wheel's no-load
- *     rate at the supply limit) is an encoder glitch, and the step is refused
- *     (mec_odom_refuse: MEC_ERR_ODOM_DELTA, as for a step odometry refuses);
+ *  5. measured wheel rates from the count deltas of this period (against the counts of the
+ *     last odometry step), and their plausibility: a rate beyond mec_geom_t.rate_plaus_q16
+ *     (MEC_GEOM_RATE_MARGIN times the wheel's no-load rate at the supply limit) is an encoder
+ *     glitch: the tick's voltages are zero and the odometry step that follows refuses the
+ *     counts (mec_odom_refuse: MEC_ERR_ODOM_DELTA);
  *  6. PI per wheel on rate_ref - rate_meas, added to the feedforward voltage;
  *  7. supply saturation (null vector first, then one common scale), flags;
  *  8. anti-windup by conditional integration: a wheel's integrator advances only when the
  *     command was not saturated, or when its error drives the command back from the limit;
  *     integrators are also clamped to the supply limit;
- *  9. odometry update (mec_odometry.h) and slip flag: the residual n . rate_meas of the
- *     measured rates, low-pass filtered (enum mec_ctl_slip);
- * 10. outputs (mec_ctl_output_t: what the servo loop needs).
+ *  9. outputs (mec_ctl_output_t: what the servo loop needs); end of mec_control_tick;
+ * 10. mec_control_odometry: the odometry update (mec_odometry.h) and the slip flag: the
+ *     residual n . rate_meas of the tick's measured rates, low-pass filtered (enum
+ *     mec_ctl_slip).
  * Telemetry (world reference position, body-frame reference, feedforward torques, the
  * odometry step's body velocity and unfiltered slip) is not computed per tick:
  * mec_control_snapshot gives it for the last tick, with the same bits, at the telemetry rate.
@@ -52,7 +59,9 @@ enum mec_ctl_flags {
     MEC_CTL_FLAG_SAT_SCALED = 2u,    /* = MEC_ALLOC_SAT_SCALED: command scaled to the limit */
     MEC_CTL_FLAG_TRAJ_DONE = 4u,     /* the trajectory has finished; the reference holds */
     MEC_CTL_FLAG_SLIP = 8u,          /* |slip residual| above the slip threshold */
-    MEC_CTL_FLAG_ODOM_FAULT = 16u,   /* odometry refused this step's counts; voltages zeroed */
+    MEC_CTL_FLAG_ODOM_FAULT = 16u,   /* this period's counts were refused (implausible rate, a
+                                      * step odometry refused, or the last period's odometry
+                                      * step missing); voltages zeroed */
     MEC_CTL_FLAG_IDLE = 32u,         /* no trajectory running: voltages zero */
     MEC_CTL_FLAG_INTEG_HELD = 64u    /* anti-windup held at least one integrator */
 };
@@ -73,9 +82,11 @@ typedef struct mec_ctl_output {
     int32_t volt_ff_q16[MEC_WHEELS];     /* feedforward voltages (before feedback, saturation) */
     int32_t rate_ref_q16[MEC_WHEELS];    /* reference wheel rates */
     int32_t rate_meas_q16[MEC_WHEELS];   /* measured rates (count delta / period), +-16384 rad/s */
-    int32_t slip_q16_rad_s;              /* filtered slip residual (MEC_CTL_SLIP_FILTER_SHIFT) */
-    uint32_t flags;                      /* enum mec_ctl_flags */
-    mec_status_t status;                 /* the tick's return value */
+    int32_t slip_q16_rad_s;              /* filtered slip residual (MEC_CTL_SLIP_FILTER_SHIFT),
+                                          * as of the period's odometry step */
+    uint32_t flags;                      /* enum mec_ctl_flags (SLIP from the odometry step) */
+    mec_status_t status;                 /* the period's status: the tick's, or the odometry
+                                          * step's when the tick's was MEC_OK */
 } mec_ctl_output_t;
 
 /*
@@ -120,11 +131,13 @@ typedef struct mec_ctl {
     int32_t mode;                    /* enum mec_ctl_mode */
     uint32_t ticks;                  /* ticks since init (wraps) */
     uint32_t sat_ticks;              /* monotonic: ticks with supply saturation */
-    uint32_t odom_faults;            /* monotonic: ticks whose counts odometry refused */
+    uint32_t odom_faults;            /* monotonic: periods whose counts odometry refused */
+    uint32_t odom_seq;               /* ticks at the last odometry step (= ticks between periods) */
+    mec_status_t meas_status;        /* the last tick's verdict on its counts, for odometry */
     int32_t slip_filt_q16;           /* filtered slip residual, Q15.16 rad/s */
     /* what mec_control_snapshot needs of the last tick */
     int32_t last_tick;               /* 0 none since init/start/stop/set_params; else 1 + mode */
-    mec_status_t last_status;        /* the last tick's status */
+    mec_status_t last_status;        /* the last odometry step's status */
     uint32_t ref_index;              /* trajectory segment and time of the last tick's reference */
     uint32_t ref_elapsed_us;
     mec_pose_t ref_hold;             /* idle: the pose at the last tick's start */
@@ -166,20 +179,49 @@ mec_status_t mec_control_start_cached(mec_ctl_t *ctl, const mec_traj_point_t *st
 void mec_control_stop(mec_ctl_t *ctl);
 
 /*
- * One control tick (one period). Fills *out completely and returns MEC_OK, or:
+ * The control tick of one period: stages 1-9 above. Fills *out completely (slip_q16_rad_s
+ * with the filter's value before this period's odometry step) and returns MEC_OK, or:
  *   MEC_ERR_NULL          a pointer is NULL (nothing changes)
- *   MEC_ERR_ODOM_DELTA, MEC_ERR_ODOM_STEP  odometry refused the counts: the pose holds, the
- *                         voltages are zero for this tick, the integrators hold, the flag
- *                         MEC_CTL_FLAG_ODOM_FAULT is set and odom_faults increments; the tick
- *                         is otherwise complete (time advances), so the loop can continue.
- * Cost: constant except at a segment switch (one segment computation); about 130 32x32->64
- * multiplies with odometry, two sin/cos and, only when saturated, one 64/32 division.
- * Measured: docs/firmware-core.md, "Cost of one tick"; a segment switch adds about 55,000
- * instructions (M3/M4) and 230,000 (M0+) unless the trajectory was started with
- * mec_control_start_cached. May be called from the timer interrupt, provided nothing else
- * uses *ctl meanwhile.
+ *   MEC_ERR_ODOM_DELTA    a measured rate is implausible (stage 5): the voltages are zero for
+ *                         this period, the integrators hold, MEC_CTL_FLAG_ODOM_FAULT is set,
+ *                         and the odometry step that follows refuses these counts;
+ *   MEC_ERR_STATE         the last tick was not followed by its odometry step, so the deltas
+ *                         span more than one period: voltages zero, integrators hold,
+ *                         MEC_CTL_FLAG_ODOM_FAULT set; the odometry step that follows
+ *                         integrates the counts as usual (nothing of the pose is lost).
+ * Either way the tick is otherwise complete (time advances), so the loop can continue. The
+ * voltages may be applied as soon as it returns; mec_control_odometry zeroes them only when it
+ * refuses the step, which needs a displacement of more than 0.5 m in one period.
+ * Cost: constant except at a segment switch (one segment computation); one sin/cos and, only
+ * when saturated, one 64/32 division. Measured:
+ * docs/firmware-core.md, "Cost of one tick"; a segment switch adds about 55,000 instructions
+ * (M3/M4) and 230,000 (M0+) unless the trajectory was started with mec_control_start_cached.
+ * May be called from the timer interrupt, provided nothing else uses *ctl meanwhile.
  */
 mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl_output_t *out);
+
+/*
+ * The odometry step of the period, after its tick, on the same counts and with the output the
+ * tick filled (it reads out->rate_meas_q16): the pose update (mec_odom_update, or
+ * mec_odom_refuse when the tick found the counts implausible), the slip residual of the
+ * measured rates into the filter, and out->slip_q16_rad_s, MEC_CTL_FLAG_SLIP and, when the
+ * tick's status was MEC_OK, out->status. Returns MEC_OK, or:
+ *   MEC_ERR_NULL          a pointer is NULL (nothing changes)
+ *   MEC_ERR_STATE         no tick since the last odometry step (nothing changes)
+ *   MEC_ERR_ODOM_DELTA, MEC_ERR_ODOM_STEP  the step is refused: the pose and the slip filter
+ *                         hold, out->volt_q16 is zeroed, MEC_CTL_FLAG_ODOM_FAULT is set and
+ *                         odom_faults increments.
+ * Cost: constant (three rows of products over the four wheels, one sin/cos, the slip
+ * residual); measured in docs/firmware-core.md. Same context rules as mec_control_tick.
+ */
+mec_status_t mec_control_odometry(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl_output_t *out);
+
+/*
+ * One whole period: mec_control_tick then mec_control_odometry (the latter skipped only when
+ * the tick returns MEC_ERR_NULL). Returns the tick's status if it is not MEC_OK, else the
+ * odometry step's; *out as both leave it.
+ */
+mec_status_t mec_control_cycle(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl_output_t *out);
 
 /*
  * The world-frame reference of the last tick (positions evaluated here, not in the tick):
