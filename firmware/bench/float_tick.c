@@ -440,19 +440,12 @@ void ft_tick(ft_ctl_t *ctl, const uint32_t enc_counts[FT_WHEELS], ft_output_t *o
     ft_kin_inverse(g, out->nu_ref, out->rate_ref);
     ft_alloc(g, out->nu_ref, out->acc_ref, out->rate_ref, out->torque_ff_n_m, out->volt_ff_v);
 
-    /* 5: measured rates from the count deltas */
-    int32_t delta[FT_WHEELS];
+    /* 5: measured rates from the count deltas (kept for the odometry step) */
     for (uint32_t i = 0u; i < FT_WHEELS; i++) {
         const uint32_t raw = enc_counts[i] - ctl->enc_last[i];
         ctl->enc_last[i] = enc_counts[i];
-        delta[i] = g->encoder_bits == 16u ? (int32_t)(int16_t)(uint16_t)raw : (int32_t)raw;
-        out->rate_meas[i] = (float)delta[i] * g->rate_per_count;
-    }
-
-    /* 9 (first, as in the core): odometry and slip */
-    out->slip_rad_s = ft_odometry(ctl, delta);
-    if (g->slip_threshold > 0.0f && ft_absf(out->slip_rad_s) > g->slip_threshold) {
-        flags |= FT_FLAG_SLIP;
+        ctl->enc_delta[i] = g->encoder_bits == 16u ? (int32_t)(int16_t)(uint16_t)raw : (int32_t)raw;
+        out->rate_meas[i] = (float)ctl->enc_delta[i] * g->rate_per_count;
     }
 
     /* 6: PI */
@@ -482,4 +475,14 @@ void ft_tick(ft_ctl_t *ctl, const uint32_t enc_counts[FT_WHEELS], ft_output_t *o
     }
     ctl->ticks++;
     out->flags = flags;
+}
+
+/* The odometry step of the period, after its tick (mec_control_odometry): pose and slip. */
+void ft_odometry_step(ft_ctl_t *ctl, ft_output_t *out)
+{
+    const ft_geom_t *g = &ctl->geom;
+    out->slip_rad_s = ft_odometry(ctl, ctl->enc_delta);
+    if (g->slip_threshold > 0.0f && ft_absf(out->slip_rad_s) > g->slip_threshold) {
+        out->flags |= FT_FLAG_SLIP;
+    }
 }

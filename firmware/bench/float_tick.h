@@ -81,6 +81,7 @@ typedef struct ft_ctl {
     ft_traj_t traj;
     float integ_v[FT_WHEELS];       /* PI integrators, V */
     uint32_t enc_last[FT_WHEELS];
+    int32_t enc_delta[FT_WHEELS];   /* the last tick's count deltas, for its odometry step */
     float pose[3];                  /* odometry x, y (m), psi (rad) */
     float vel_meas[3];              /* odometry body velocity of the last step */
     uint32_t ticks;
@@ -120,7 +121,10 @@ void ft_state_from_wire(ft_state_t *out, const mec_traj_point_t *in);
 void ft_traj_load(ft_traj_t *traj, const ft_state_t *start, const ft_segment_t *segs,
                   uint32_t count);
 
-/* One control tick: raw encoder counters in, voltages out. */
+/* One control tick: raw encoder counters in, voltages out (mec_control_tick). */
 void ft_tick(ft_ctl_t *ctl, const uint32_t enc_counts[FT_WHEELS], ft_output_t *out);
+
+/* The odometry step after it, on its counts (mec_control_odometry): pose, slip and its flag. */
+void ft_odometry_step(ft_ctl_t *ctl, ft_output_t *out);
 
 #endif /* MECANUM_BENCH_FLOAT_TICK_H */

@@ -1,11 +1,12 @@
 /*
  * harness.c - the fixed-point core's benchmark image: the kit robot profile's parameters
  * (generated bench_inputs.h), a trajectory of quintic segments far from the origin and the
- * encoder stand-in of bench_plant.h, driving mec_control_tick. Functions called by the
- * emulator by name:
+ * encoder stand-in of bench_plant.h, driving mec_control_tick and mec_control_odometry.
+ * Functions called by the emulator by name:
  *   bench_setup()  mec_control_init + mec_control_start; returns 0 or the core's status
  *   bench_plant()  advances the encoders at the last tick's reference rates (not counted)
- *   bench_tick()   one mec_control_tick; returns the active segment index, or its status
+ *   bench_tick()   one period: mec_control_tick then mec_control_odometry (each counted on
+ *                  its own); returns the active segment index, or the first error status
  *   bench_snapshot()  one mec_control_snapshot of the last tick (telemetry; counted apart from
  *                  the tick); returns its status
  * bench_last_flags holds the tick's flags (enum mec_ctl_flags); bench_controller_bytes is
@@ -64,8 +65,9 @@ BENCH_API int32_t bench_plant(void)
 BENCH_API int32_t bench_tick(void)
 {
     const mec_status_t st = mec_control_tick(&bench_ctl, &bench_in, &bench_out);
+    const mec_status_t ost = mec_control_odometry(&bench_ctl, &bench_in, &bench_out);
     bench_last_flags = bench_out.flags;
-    return st != MEC_OK ? st : (int32_t)bench_ctl.traj.index;
+    return st != MEC_OK ? st : ost != MEC_OK ? ost : (int32_t)bench_ctl.traj.index;
 }
 
 BENCH_API int32_t bench_snapshot(void)

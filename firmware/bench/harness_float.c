@@ -3,7 +3,8 @@
  * harness.c, driving ft_tick (float_tick.h). Functions called by the emulator by name:
  *   bench_setup()  controller and trajectory; returns 0 or a negative status
  *   bench_plant()  advances the encoders at the last tick's reference rates (not counted)
- *   bench_tick()   one control tick; returns the active segment index (or a negative status)
+ *   bench_tick()   one period: ft_tick then ft_odometry_step; returns the active segment
+ *                  index (or a negative status)
  * bench_last_flags holds the tick's flags (the values of enum mec_ctl_flags);
  * bench_float_output() gives the last tick's outputs (for a host build of this file, which
  * tests/cross/test_arm_float_tick.py compares with the ARM images).
@@ -58,6 +59,7 @@ BENCH_API const ft_output_t *bench_float_output(void) { return &bench_out; }
 BENCH_API int32_t bench_tick(void)
 {
     ft_tick(&bench_ctl, bench_plant_state.counts, &bench_out);
+    ft_odometry_step(&bench_ctl, &bench_out);
     bench_last_flags = bench_out.flags;
     return (int32_t)bench_ctl.traj.index;
 }

@@ -22,21 +22,26 @@ def test_tick_counts_and_segment_switches() -> None:
         pytest.fail(f"{FIXED_M4} is missing: run `make bench-test-images`")
     ticks = 2 * SEGMENT_US // 1000 + 5
     stats = firmware.measure_ticks(FIXED_M4, "cortex-m4", firmware.FIXED_TICK,
-                                   firmware.FIXED_STAGES, ticks, flat=True)
+                                   firmware.FIXED_STAGES, ticks, flat=True, odom_fn=firmware.FIXED_ODOM)
     # The segment index changes on the tick whose advance crosses a segment end.
     assert stats.switch_ticks == [k for k in range(ticks) if (k + 1) * 1000 % SEGMENT_US == 0]
     steady = [c for k, c in enumerate(stats.counts) if k not in stats.switch_ticks]
     assert stats.steady_max() == max(steady)
     assert stats.maximum == max(stats.counts) and min(stats.counts) <= stats.median
-    # Every stage runs inside the tick (the saturation only above the limit, the separate
-    # torque and motor-law stages only for a geometry without the fused matrices); the flat
-    # profile of a steady tick adds up to it.
+    # Every stage runs inside the period, the pose update inside the odometry step and the
+    # others inside the tick (the saturation only above the limit, the separate torque and
+    # motor-law stages only for a geometry without the fused matrices); the flat profile of a
+    # steady period (the harness's own bench_tick left out) adds up to the tick and the
+    # odometry step.
     conditional = {"mec_alloc_saturate", "mec_alloc_torques", "mec_alloc_voltages"}
+    assert len(stats.odom) == ticks and all(0 < o for o in stats.odom)
     for name, counts in stats.stages.items():
-        assert all(0 <= c < t for c, t in zip(counts, stats.counts)), name
+        within = stats.odom if name == "mec_odom_update" else stats.counts
+        assert all(0 <= c < t for c, t in zip(counts, within)), name
         if name not in conditional:
             assert all(c > 0 for c in counts), name
-    assert sum(stats.flat.values()) == sum(steady)
+    steady_odom = [c for k, c in enumerate(stats.odom) if k not in stats.switch_ticks]
+    assert sum(stats.flat.values()) == sum(steady) + sum(steady_odom)
 
 
 def test_snapshot_is_counted_apart_and_changes_no_tick() -> None:
@@ -91,14 +96,18 @@ def test_fixed_images_are_bit_identical_across_cpus() -> None:
 
 
 def test_tick_count_is_the_tick_function_alone() -> None:
+    """bench_tick is one period: the tick and the odometry step, each counted on its own,
+    and only a few instructions of the harness around them."""
     if not FIXED_M4.is_file():
         pytest.fail(f"{FIXED_M4} is missing: run `make bench-test-images`")
     r = ArmRunner(FIXED_M4, "cortex-m4")
     assert r.call("bench_setup", count=False, instruction_limit=10**9).r0_signed == 0
     r.call("bench_plant")
-    res = r.call("bench_tick", track=[firmware.FIXED_TICK])
-    wrapper = res.instructions - res.inclusive[firmware.FIXED_TICK]
-    assert 0 < wrapper < 30, f"bench_tick adds {wrapper} instructions around the tick"
+    res = r.call("bench_tick", track=[firmware.FIXED_TICK, firmware.FIXED_ODOM])
+    tick, odom = res.inclusive[firmware.FIXED_TICK], res.inclusive[firmware.FIXED_ODOM]
+    assert tick > 0 and odom > 0
+    wrapper = res.instructions - tick - odom
+    assert 0 < wrapper < 40, f"bench_tick adds {wrapper} instructions around the tick and odometry"
 
 
 @pytest.mark.parametrize("cpu", ["cortex-m0plus", "cortex-m3", "cortex-m4"])
@@ -204,14 +213,16 @@ def test_firmware_figures_file_is_complete(tmp_path: Path, capsys: pytest.Captur
             assert f"{cpu} {what}" in names
         median = next(f for f in figures if f.name == f"{cpu} fixed-point tick, median")
         assert median.limit == limit and median.passed == (median.value <= limit)
-        # the tick without its odometry step: a positive part of the tick, the step's count apart
-        for label, whole, stage in (("fixed-point", median, firmware.ODOM_STAGES[0]),
-                                    ("float", next(f for f in figures if f.name == f"{cpu} float tick, median"),
-                                     firmware.ODOM_STAGES[1])):
-            part = next(f for f in figures
-                        if f.name == f"{cpu} {label} tick without the odometry step ({stage}), median")
-            assert 0 < part.value < whole.value
+        # the odometry step and the period: the period is the tick plus the step, both positive
+        for label in ("fixed-point", "float"):
+            tick = next(f for f in figures if f.name == f"{cpu} {label} tick, median")
+            odom = next(f for f in figures if f.name == f"{cpu} {label} odometry step, median")
+            period = next(f for f in figures if f.name == f"{cpu} {label} period (tick + odometry step), median")
+            assert 0 < odom.value and 0 < tick.value < period.value
+            assert next(f for f in figures if f.name == f"{cpu} {label} period (tick + odometry step), "
+                        "max without segment switch").value >= period.value
     assert all("--ticks 3" in f.command or f.command.startswith("arm-none-eabi-size -t")
                for f in figures)
     assert (tmp_path / "firmware-breakdown.txt").is_file()
-    assert "mec_control_tick" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "mec_control_tick" in printed and "mec_control_odometry" in printed

@@ -13,11 +13,15 @@ under unicorn (:mod:`mecanum.bench.arm`):
 
 Both images expose the same harness functions: ``bench_setup`` (controller for the kit robot
 profile and a trajectory of several segments), ``bench_plant`` (advances the simulated
-encoders, not counted) and ``bench_tick`` (one control tick). The figure is the exact count
-of instructions executed inside the tick function itself (``FIXED_TICK`` / ``FLOAT_TICK``),
-median and maximum over every tick of the run, which passes through segment switches and
-supply saturation. Per-stage counts (inclusive of callees) and a per-function profile are
-printed as a breakdown and written beside the figures (``<out stem>-breakdown.txt``).
+encoders, not counted) and ``bench_tick`` (one period: the control tick, then the odometry
+step on the same counts). The figures are exact counts of the instructions executed inside
+each function (inclusive of its callees): the control tick (``FIXED_TICK`` / ``FLOAT_TICK``:
+reference, inverse kinematics, feedforward, measured rates, rate feedback with anti-windup,
+saturation, outputs), the odometry step (``FIXED_ODOM`` / ``FLOAT_ODOM``: pose and slip) and
+the period, their sum; median and maximum over every period of the run, which passes through
+segment switches and supply saturation. The targets are the control tick's. Per-stage counts
+(inclusive of callees) and a per-function profile are printed as a breakdown and written
+beside the figures (``<out stem>-breakdown.txt``).
 
 Telemetry: the tick computes only what the servo loop needs; the rest (world reference
 position, body-frame reference, feedforward torques, odometry velocity and unfiltered slip) is
@@ -48,8 +52,8 @@ from .arm import ArmRunner, TARGETS
 from .inputs import DURATION_US
 
 __all__ = ["BenchError", "TickStats", "measure_ticks", "library_size", "run", "main",
-           "FIXED_TICK", "FIXED_SNAPSHOT", "FLOAT_TICK", "FIXED_STAGES", "FLOAT_STAGES",
-           "TICK_TARGETS", "TELEMETRY_HZ", "TICK_HZ"]
+           "FIXED_TICK", "FIXED_ODOM", "FIXED_SNAPSHOT", "FLOAT_TICK", "FLOAT_ODOM", "FIXED_STAGES",
+           "FLOAT_STAGES", "TICK_TARGETS", "TELEMETRY_HZ", "TICK_HZ"]
 
 ROOT = Path(__file__).resolve().parents[4]
 
@@ -58,20 +62,21 @@ TICK_TARGETS = {"cortex-m4": 650, "cortex-m3": 1000, "cortex-m0plus": 3000}
 CPUS = ("cortex-m0plus", "cortex-m3", "cortex-m4")
 
 FIXED_TICK = "mec_control_tick"
+#: The odometry step that follows the tick in each period, counted on its own.
+FIXED_ODOM = "mec_control_odometry"
 #: The telemetry of the last tick, counted apart from the tick (fixed-point image only).
 FIXED_SNAPSHOT = "mec_control_snapshot"
 #: Telemetry rate the snapshot's cost per tick is stated at, against the 1 kHz tick.
 TELEMETRY_HZ = 50
 TICK_HZ = 1000
 FLOAT_TICK = "ft_tick"
+FLOAT_ODOM = "ft_odometry_step"
 #: Functions whose inclusive counts make the per-stage breakdown (those present in the image).
 FIXED_STAGES = ("mec_traj_eval_motion", "mec_traj_advance", "mec_sincos", "mec_kin_inverse",
                 "mec_alloc_ff_voltages", "mec_alloc_torques", "mec_alloc_voltages", "mec_alloc_saturate",
                 "mec_odom_update")
 FLOAT_STAGES = ("ft_traj_eval", "ft_traj_advance", "ft_kin_inverse", "ft_alloc", "ft_saturate",
                 "ft_odometry")
-#: The odometry step of each image (fixed, float), reported apart as well.
-ODOM_STAGES = ("mec_odom_update", "ft_odometry")
 #: One tick per millisecond of the benchmark trajectory (the kit profile runs at 1 kHz).
 DEFAULT_TICKS = DURATION_US // 1000
 SETUP_LIMIT = 500_000_000
@@ -83,7 +88,10 @@ class BenchError(RuntimeError):
 
 @dataclass
 class TickStats:
+    #: instructions of the tick function, one per period
     counts: list[int]
+    #: instructions of the odometry step of the same periods (empty when not measured)
+    odom: list[int] = field(default_factory=list)
     stages: dict[str, list[int]] = field(default_factory=dict)
     switch_ticks: list[int] = field(default_factory=list)
     saturated_ticks: list[int] = field(default_factory=list)
@@ -106,23 +114,28 @@ class TickStats:
     def maximum(self) -> int:
         return max(self.counts)
 
-    def median_without(self, stage: str) -> int | None:
-        """Median over ticks of the tick's count minus the inclusive count of ``stage`` in that
-        tick (None when the image has no such function)."""
-        if stage not in self.stages:
-            return None
-        return int(statistics.median_low(c - s for c, s in zip(self.counts, self.stages[stage])))
+    @property
+    def period(self) -> list[int]:
+        """Tick plus odometry step, per period."""
+        if len(self.odom) != len(self.counts):
+            raise BenchError("the odometry step was not measured in every period")
+        return [t + o for t, o in zip(self.counts, self.odom)]
 
-    def steady_max(self) -> int:
-        """Largest count over ticks without a segment switch."""
+    def steady_max(self, counts: Sequence[int] | None = None) -> int:
+        """Largest count (of the tick, or of ``counts`` per period) over periods without a
+        segment switch."""
+        values = self.counts if counts is None else counts
         skip = set(self.switch_ticks)
-        rest = [c for k, c in enumerate(self.counts) if k not in skip]
-        return max(rest) if rest else self.maximum
+        rest = [c for k, c in enumerate(values) if k not in skip]
+        return max(rest) if rest else max(values)
 
 
 def measure_ticks(elf: Path, target: str, tick_fn: str, stages: Sequence[str],
-                  ticks: int, flat: bool = False, snapshot: bool = False) -> TickStats:
-    """Run ``bench_setup`` then ``ticks`` times ``bench_plant`` + ``bench_tick``.
+                  ticks: int, flat: bool = False, snapshot: bool = False,
+                  odom_fn: str | None = None) -> TickStats:
+    """Run ``bench_setup`` then ``ticks`` times ``bench_plant`` + ``bench_tick`` (one period).
+
+    ``odom_fn``: the odometry step's function, counted on its own beside ``tick_fn``.
 
     ``flat`` also collects the per-function profile of the ticks without a segment switch;
     ``snapshot`` calls ``bench_snapshot`` (``mec_control_snapshot``) after every
@@ -137,8 +150,10 @@ def measure_ticks(elf: Path, target: str, tick_fn: str, stages: Sequence[str],
     if status < 0:
         raise BenchError(f"{elf}: bench_setup returned status {status}")
     present = [s for s in stages if runner.has_symbol(s)]
-    track = [tick_fn, *present]
-    stats = TickStats([], {s: [] for s in present})
+    if odom_fn is not None and not runner.has_symbol(odom_fn):
+        raise BenchError(f"{elf}: no function {odom_fn}")
+    track = [tick_fn, *([odom_fn] if odom_fn else []), *present]
+    stats = TickStats([], stages={s: [] for s in present})
     last_index = None
     for k in range(ticks):
         runner.call("bench_plant", count=False)
@@ -147,6 +162,8 @@ def measure_ticks(elf: Path, target: str, tick_fn: str, stages: Sequence[str],
         if index < 0:
             raise BenchError(f"{elf}: bench_tick returned status {index} at tick {k}")
         stats.counts.append(res.inclusive[tick_fn])
+        if odom_fn is not None:
+            stats.odom.append(res.inclusive[odom_fn])
         for s in present:
             stats.stages[s].append(res.inclusive[s])
         if last_index is not None and index != last_index:
@@ -185,11 +202,18 @@ def _rel(path: Path) -> str:
         return str(path)
 
 
-def _breakdown(title: str, stats: TickStats) -> list[str]:
+def _breakdown(title: str, odom_fn: str, stats: TickStats) -> list[str]:
     lines = [f"  {title}: median {stats.median}, max {stats.maximum} "
              f"(max without segment switches {stats.steady_max()}; "
              f"{len(stats.switch_ticks)} switch ticks, {len(stats.saturated_ticks)} saturated)"]
-    lines.append("    per stage (inclusive of callees; mec_sincos also runs inside odometry):")
+    if stats.odom:
+        period = stats.period
+        lines.append(f"  odometry step {odom_fn}: median {statistics.median_low(stats.odom)}, "
+                     f"max {max(stats.odom)}; period (tick + odometry step): median "
+                     f"{statistics.median_low(period)}, max without segment switches "
+                     f"{stats.steady_max(period)}")
+    lines.append("    per stage, per period (inclusive of callees; mec_sincos runs in the tick and "
+                 "in the odometry step):")
     for name, counts in stats.stages.items():
         per_call = statistics.median_low(counts)
         lines.append(f"      {name:<24} median {per_call:>7}  max {max(counts):>7}")
@@ -237,8 +261,8 @@ def run(argv: Sequence[str]) -> int:
                 print(f"error: {p} is missing (run make bench)", file=sys.stderr)
                 return 2
         fixed = measure_ticks(fixed_elf, cpu, FIXED_TICK, FIXED_STAGES, args.ticks, flat=True,
-                              snapshot=True)
-        flt = measure_ticks(float_elf, cpu, FLOAT_TICK, FLOAT_STAGES, args.ticks)
+                              snapshot=True, odom_fn=FIXED_ODOM)
+        flt = measure_ticks(float_elf, cpu, FLOAT_TICK, FLOAT_STAGES, args.ticks, odom_fn=FLOAT_ODOM)
         limit = TICK_TARGETS[cpu]
         figures += [
             {"name": f"{cpu} fixed-point tick, median", "value": fixed.median,
@@ -260,15 +284,18 @@ def run(argv: Sequence[str]) -> int:
             {"name": f"{cpu} float tick, median", "value": flt.median,
              "unit": "instructions", "command": command},
         ]
-        # The tick without its odometry step: the stages the control tick is made of
-        # (reference, kinematics, feedforward, feedback, limits, outputs) apart from the pose
-        # update, counted per tick as the tick minus that step's inclusive count.
-        for label, stats, stage in (("fixed-point", fixed, ODOM_STAGES[0]), ("float", flt, ODOM_STAGES[1])):
-            value = stats.median_without(stage)
-            if value is None:
-                raise BenchError(f"{cpu} {label} image has no {stage}: the tick cannot be split")
-            figures.append({"name": f"{cpu} {label} tick without the odometry step ({stage}), median",
-                            "value": value, "unit": "instructions", "command": command})
+        for label, stats in (("fixed-point", fixed), ("float", flt)):
+            period = stats.period
+            figures += [
+                {"name": f"{cpu} {label} odometry step, median",
+                 "value": int(statistics.median_low(stats.odom)), "unit": "instructions",
+                 "command": command},
+                {"name": f"{cpu} {label} period (tick + odometry step), median",
+                 "value": int(statistics.median_low(period)), "unit": "instructions",
+                 "command": command},
+                {"name": f"{cpu} {label} period (tick + odometry step), max without segment switch",
+                 "value": stats.steady_max(period), "unit": "instructions", "command": command},
+            ]
         figures += [
             {"name": f"{cpu} float tick, max", "value": flt.maximum,
              "unit": "instructions", "command": command},
@@ -286,8 +313,8 @@ def run(argv: Sequence[str]) -> int:
              "command": command},
         ]
         report.append(f"{cpu} ({TARGETS[cpu].note}), {args.ticks} ticks:")
-        report += _breakdown("fixed-point " + FIXED_TICK, fixed)
-        report += _breakdown("float " + FLOAT_TICK, flt)
+        report += _breakdown("fixed-point " + FIXED_TICK, FIXED_ODOM, fixed)
+        report += _breakdown("float " + FLOAT_TICK, FLOAT_ODOM, flt)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(figures, indent=2) + "\n")
     # The breakdown is for reading, not a figure: next to the JSON, not in it.
