@@ -12,6 +12,8 @@
 
 /* mec_ctl_dot7 takes one row of the fused feedforward */
 typedef char mec_alloc_ffv_cols_is_7[(MEC_FFV_COLS == 7) ? 1 : -1];
+/* null_alpha_q16 evaluates the six pairs of four wheels */
+typedef char mec_alloc_wheels_is_4[(MEC_WHEELS == 4) ? 1 : -1];
 
 /* ---- torques and voltages ----------------------------------------------------------------- */
 
@@ -165,39 +167,54 @@ static int32_t max_abs4(const int32_t u[MEC_WHEELS])
  *   v_pq = (s_p U_p |n_q| - s_q U_q |n_p|) / (|n_p| + |n_q|),
  * a lower bound of the maximum for every alpha; by LP duality in one dimension the best pair
  * attains it, at alpha_pq = -(s_p U_p + s_q U_q) / (|n_p| + |n_q|).
- * The pair is chosen on the value rounded to Q16; alpha is then computed from it in full.
+ * v_qp = -v_pq and alpha_qp = alpha_pq, so of the 12 ordered pairs only the six unordered ones
+ * are evaluated, each by |v_pq|: the larger of v_pq and v_qp. The pair is chosen on that value
+ * with the numerator rounded to Q16 (the first of equal values wins); alpha is then computed
+ * from the pair in full.
  */
+
+/* |v_pq| of one pair in Q40, from the numerator rounded to Q16 times 1 / (|n_p| + |n_q|) */
+static inline uint64_t null_pair_value(const mec_geom_t *geom, const int32_t su[MEC_WHEELS], int p, int q)
+{
+    /* Q16 * Q30 = Q46 -> Q16 (|.| < 2^62 before the shift) */
+    const int64_t num = mec_ctl_mul64(su[p], geom->null_abs_q30[q]) - mec_ctl_mul64(su[q], geom->null_abs_q30[p]);
+    const int32_t r = mec_ctl_rshr32_sat(num, 30u);
+    /* |r| <= 2^31 as an unsigned value; the inverse is positive: an unsigned product */
+    const uint32_t mag = (r < 0) ? (uint32_t)0u - (uint32_t)r : (uint32_t)r;
+    return mec_mul_u32_u64(mag, (uint32_t)geom->sat_inv_q24[p][q]);
+}
+
+#define MEC_ALLOC_NULL_PAIR(P, Q)                                \
+    do {                                                         \
+        const uint64_t v_ = null_pair_value(geom, su, (P), (Q)); \
+        if (v_ > best_v) {                                       \
+            best_v = v_;                                         \
+            best_p = (P);                                        \
+            best_q = (Q);                                        \
+        }                                                        \
+    } while (0)
+
 static int32_t null_alpha_q16(const mec_geom_t *geom, const int32_t u[MEC_WHEELS])
 {
     int32_t su[MEC_WHEELS];
-    int64_t best_v = INT64_MIN;
-    int32_t best_sum = 0;
-    int32_t best_inv = 0;
+    uint64_t best_v;
+    int best_p = 0;
+    int best_q = 1;
     int p;
-    int q;
     for (p = 0; p < MEC_WHEELS; ++p) {
         su[p] = geom->null_neg[p] ? mec_neg_sat_s32(u[p]) : u[p];
     }
-    for (p = 0; p < MEC_WHEELS; ++p) {
-        for (q = 0; q < MEC_WHEELS; ++q) {
-            /* Q16 * Q30 = Q46 -> Q16; then * Q24 = Q40 */
-            int64_t num;
-            int64_t v;
-            if (q == p) {
-                continue; /* a wheel with itself is no pair: not evaluated at all */
-            }
-            num = mec_ctl_mul64(su[p], geom->null_abs_q30[q]) - mec_ctl_mul64(su[q], geom->null_abs_q30[p]);
-            v = mec_ctl_mul64(mec_ctl_rshr32_sat(num, 30u), geom->sat_inv_q24[p][q]);
-            if (v > best_v) {
-                best_v = v;
-                best_sum = mec_add_sat_s32(su[p], su[q]);
-                best_inv = geom->sat_inv_q24[p][q];
-            }
-        }
-    }
+    best_v = null_pair_value(geom, su, 0, 1);
+    MEC_ALLOC_NULL_PAIR(0, 2);
+    MEC_ALLOC_NULL_PAIR(0, 3);
+    MEC_ALLOC_NULL_PAIR(1, 2);
+    MEC_ALLOC_NULL_PAIR(1, 3);
+    MEC_ALLOC_NULL_PAIR(2, 3);
     /* Q16 * Q24 -> Q16 */
-    return mec_neg_sat_s32(mec_ctl_rshr32_sat(mec_ctl_mul64(best_sum, best_inv), 24u));
+    return mec_neg_sat_s32(mec_ctl_rshr32_sat(
+        mec_ctl_mul64(mec_add_sat_s32(su[best_p], su[best_q]), geom->sat_inv_q24[best_p][best_q]), 24u));
 }
+#undef MEC_ALLOC_NULL_PAIR
 
 uint32_t mec_alloc_saturate(const mec_geom_t *geom, int32_t volt_q16[MEC_WHEELS], int32_t limit_q16)
 {

@@ -81,7 +81,8 @@ void mec_alloc_ff_voltages(const mec_geom_t *geom, const mec_body_vel_t *nu, con
  * Supply saturation, in place. If max |U_i| <= limit_q16, nothing changes and 0 is returned.
  * Otherwise:
  *  1. U += alpha n with the alpha that minimises max_i |U_i + alpha n_i| (exact min-max over
- *     the 16 pairs of lines, using the precomputed 1/(|n_p| + |n_q|)). Since K^T n = 0 this
+ *     the crossings of the wheels' lines, six pairs of wheels, using the precomputed
+ *     1/(|n_p| + |n_q|)). Since K^T n = 0 this
  *     changes no body force: the motion is unchanged. Sets MEC_ALLOC_SAT_NULL.
  *  2. If still max |U_i| > limit_q16, every U_i is multiplied by limit / max |U_i| (one
  *     division), so the voltage vector keeps its direction; at steady state U is proportional
@@ -89,7 +90,7 @@ void mec_alloc_ff_voltages(const mec_geom_t *geom, const mec_body_vel_t *nu, con
  * After the call max |U_i| <= limit_q16 holds exactly.
  * limit_q16: Q15.16 V, > 0 (a limit <= 0 gives all-zero voltages and both flags).
  * Returns the MEC_ALLOC_SAT_* bits (0 when no saturation). Cannot fail.
- * Cost: nothing beyond 4 compares when not saturated; about 60 multiplies and one 64/32
+ * Cost: nothing beyond 4 compares when not saturated; about 30 multiplies and one 64/32
  * division when saturated. Reentrant, ISR-safe.
  */
 uint32_t mec_alloc_saturate(const mec_geom_t *geom, int32_t volt_q16[MEC_WHEELS], int32_t limit_q16);
