@@ -169,19 +169,18 @@ static int32_t max_abs4(const int32_t u[MEC_WHEELS])
  * attains it, at alpha_pq = -(s_p U_p + s_q U_q) / (|n_p| + |n_q|).
  * v_qp = -v_pq and alpha_qp = alpha_pq, so of the 12 ordered pairs only the six unordered ones
  * are evaluated, each by |v_pq|: the larger of v_pq and v_qp. The pair is chosen on that value
- * with the numerator rounded to Q16 (the first of equal values wins); alpha is then computed
- * from the pair in full.
+ * with the numerator's magnitude truncated to Q16 (the first of equal values wins); alpha is
+ * then computed from the pair in full.
  */
 
-/* |v_pq| of one pair in Q40, from the numerator rounded to Q16 times 1 / (|n_p| + |n_q|) */
+/* |v_pq| of one pair in Q40, up to the common positive factor 2^-30: the magnitude of the
+ * numerator, truncated to Q16, times 1 / (|n_p| + |n_q|) in Q24 */
 static inline uint64_t null_pair_value(const mec_geom_t *geom, const int32_t su[MEC_WHEELS], int p, int q)
 {
-    /* Q16 * Q30 = Q46 -> Q16 (|.| < 2^62 before the shift) */
+    /* Q16 * Q30 = Q46, |num| < 2^62: its magnitude in Q16, below 2^32, fits uint32_t */
     const int64_t num = mec_ctl_mul64(su[p], geom->null_abs_q30[q]) - mec_ctl_mul64(su[q], geom->null_abs_q30[p]);
-    const int32_t r = mec_ctl_rshr32_sat(num, 30u);
-    /* |r| <= 2^31 as an unsigned value; the inverse is positive: an unsigned product */
-    const uint32_t mag = (r < 0) ? (uint32_t)0u - (uint32_t)r : (uint32_t)r;
-    return mec_mul_u32_u64(mag, (uint32_t)geom->sat_inv_q24[p][q]);
+    const uint64_t mag = (num < 0) ? (uint64_t)0u - (uint64_t)num : (uint64_t)num;
+    return mec_mul_u32_u64((uint32_t)(mag >> 30), (uint32_t)geom->sat_inv_q24[p][q]);
 }
 
 #define MEC_ALLOC_NULL_PAIR(P, Q)                                \
