@@ -189,7 +189,7 @@ static double ref_minmax(const double u[4], const double n[4], double *alpha_out
     return best;
 }
 
-static void check_saturation(robot_fn robot)
+static void check_saturation(robot_fn robot, int uniform)
 {
     mec_robot_params_t p;
     mec_geom_t g;
@@ -198,6 +198,8 @@ static void check_saturation(robot_fn robot)
     int seen_null = 0, seen_scaled = 0, seen_none = 0;
     robot(&p);
     assert_int_equal(mec_geom_compute(&p, &g), MEC_OK);
+    /* the symmetric robot takes the closed form of the null step, the general one the pairs */
+    assert_int_equal(g.null_uniform, uniform);
     model_build(&p, &md);
     for (t = 0; t < 20000; ++t) {
         const double limit = 12.0;
@@ -251,8 +253,8 @@ static void check_saturation(robot_fn robot)
     assert_true(seen_none > 100);
 }
 
-static void test_sat_thesis(void **s) { (void)s; check_saturation(robot_thesis); }
-static void test_sat_general(void **s) { (void)s; check_saturation(robot_general); }
+static void test_sat_thesis(void **s) { (void)s; check_saturation(robot_thesis, 1); }
+static void test_sat_general(void **s) { (void)s; check_saturation(robot_general, 0); }
 
 static void test_sat_edges(void **state)
 {

@@ -215,6 +215,28 @@ static int32_t null_alpha_q16(const mec_geom_t *geom, const int32_t u[MEC_WHEELS
 }
 #undef MEC_ALLOC_NULL_PAIR
 
+/*
+ * The same min-max when every |n_i| is a (geom->null_uniform): v_pq = (s_p U_p - s_q U_q) / 2,
+ * largest for p the wheel of the largest s U and q that of the smallest, so alpha =
+ * -(max + min) / (2 a) with no pair to search; and alpha n_i = +-alpha a, one product for all
+ * four wheels (the step is exactly proportional to n). Returns alpha a in Q16.
+ */
+static int32_t null_step_uniform_q16(const mec_geom_t *geom, const int32_t u[MEC_WHEELS])
+{
+    int32_t hi = INT32_MIN;
+    int32_t lo = INT32_MAX;
+    int32_t alpha;
+    int i;
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        const int32_t su = geom->null_neg[i] ? mec_neg_sat_s32(u[i]) : u[i];
+        hi = (su > hi) ? su : hi;
+        lo = (su < lo) ? su : lo;
+    }
+    /* Q16 * Q24 -> Q16, with 1 / (2 a) of any pair */
+    alpha = mec_neg_sat_s32(mec_ctl_rshr32_sat(mec_ctl_mul64(mec_add_sat_s32(hi, lo), geom->sat_inv_q24[0][1]), 24u));
+    return mec_ctl_rshr32_sat(mec_ctl_mul64(alpha, geom->null_abs_q30[0]), 30u);
+}
+
 uint32_t mec_alloc_saturate(const mec_geom_t *geom, int32_t volt_q16[MEC_WHEELS], int32_t limit_q16)
 {
     uint32_t flags = 0u;
@@ -233,11 +255,18 @@ uint32_t mec_alloc_saturate(const mec_geom_t *geom, int32_t volt_q16[MEC_WHEELS]
     }
 
     {
-        const int32_t alpha = null_alpha_q16(geom, volt_q16);
         int32_t shifted[MEC_WHEELS];
         int32_t m2;
-        for (i = 0; i < MEC_WHEELS; ++i) {
-            shifted[i] = mec_add_sat_s32(volt_q16[i], mec_ctl_rshr32_sat(mec_ctl_mul64(alpha, geom->null_q30[i]), 30u));
+        if (geom->null_uniform) {
+            const int32_t step = null_step_uniform_q16(geom, volt_q16);
+            for (i = 0; i < MEC_WHEELS; ++i) {
+                shifted[i] = geom->null_neg[i] ? mec_sub_sat_s32(volt_q16[i], step) : mec_add_sat_s32(volt_q16[i], step);
+            }
+        } else {
+            const int32_t alpha = null_alpha_q16(geom, volt_q16);
+            for (i = 0; i < MEC_WHEELS; ++i) {
+                shifted[i] = mec_add_sat_s32(volt_q16[i], mec_ctl_rshr32_sat(mec_ctl_mul64(alpha, geom->null_q30[i]), 30u));
+            }
         }
         m2 = max_abs4(shifted);
         /* rounding can make a tiny alpha useless; keep the command unless it really helps */

@@ -561,9 +561,13 @@ mec_status_t mec_geom_compute(const mec_robot_params_t *params, mec_geom_t *geom
     }
 
     /* saturation tables */
+    g.null_uniform = 1;
     for (i = 0; i < MEC_WHEELS; ++i) {
         g.null_abs_q30[i] = (g.null_q30[i] < 0) ? -g.null_q30[i] : g.null_q30[i];
         g.null_neg[i] = (g.null_q30[i] < 0) ? 1 : 0;
+        if (g.null_abs_q30[i] != g.null_abs_q30[0]) {
+            g.null_uniform = 0;
+        }
     }
     for (i = 0; i < MEC_WHEELS; ++i) {
         for (j = 0; j < MEC_WHEELS; ++j) {

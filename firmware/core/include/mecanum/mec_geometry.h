@@ -174,6 +174,9 @@ typedef struct mec_geom {
     int32_t null_abs_q30[MEC_WHEELS];
     int32_t null_neg[MEC_WHEELS];               /* 1 where n_i < 0, else 0 */
     int32_t sat_inv_q24[MEC_WHEELS][MEC_WHEELS];
+    /* 1 when every |n_i| is the same (the symmetric robots: n = (1, -1, -1, 1) / 2): the
+     * saturation's null step then has a closed form (mec_alloc.c) */
+    int32_t null_uniform;
 } mec_geom_t;
 
 /*
