@@ -273,13 +273,52 @@ static void test_sat_edges(void **state)
     for (i = 0; i < 4; ++i) assert_true(abs(big[i]) <= 65536);
 }
 
+/* The closed form of the null step for a symmetric robot against the search over the wheel
+ * pairs on the same geometry (null_uniform cleared): the same command within the rounding of
+ * the step (one rounding for all wheels against one per wheel), the same flags, the limit
+ * kept; over the whole int32 range, where the closed form leaves its overflow-free shortcut. */
+static void test_sat_uniform_matches_pairs(void **state)
+{
+    mec_robot_params_t p;
+    mec_geom_t g, pairs;
+    int t, i, wide = 0;
+    (void)state;
+    robot_thesis(&p);
+    assert_int_equal(mec_geom_compute(&p, &g), MEC_OK);
+    assert_int_equal(g.null_uniform, 1);
+    pairs = g;
+    pairs.null_uniform = 0;
+    for (t = 0; t < 40000; ++t) {
+        /* magnitudes from a few volts to the extremes of Q15.16 */
+        const double span = (t % 4 == 0) ? 32767.0 : (t % 4 == 1) ? 16384.0 : (t % 4 == 2) ? 200.0 : 30.0;
+        const int32_t lim = q((t % 3 == 0) ? 12.0 : 48.0, 16);
+        int32_t a[4], b[4];
+        uint32_t fa, fb;
+        for (i = 0; i < 4; ++i) {
+            const double v = urand(span);
+            a[i] = (v >= 32767.99) ? INT32_MAX : (v <= -32767.99) ? INT32_MIN : q(v, 16);
+            b[i] = a[i];
+            wide |= (abs(a[i] / 2) >= (1 << 29));
+        }
+        fa = mec_alloc_saturate(&g, a, lim);
+        fb = mec_alloc_saturate(&pairs, b, lim);
+        for (i = 0; i < 4; ++i) {
+            assert_true(abs(a[i]) <= lim);
+            assert_true(llabs((long long)a[i] - b[i]) <= 2);
+        }
+        /* the null step alone suffices for both, or both scale */
+        assert_int_equal(fa & MEC_ALLOC_SAT_SCALED, fb & MEC_ALLOC_SAT_SCALED);
+    }
+    assert_true(wide);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_ff_thesis),   cmocka_unit_test(test_ff_kit),     cmocka_unit_test(test_ff_general),
         cmocka_unit_test(test_ff_not_fused),
         cmocka_unit_test(test_generalized_force), cmocka_unit_test(test_sat_thesis), cmocka_unit_test(test_sat_general),
-        cmocka_unit_test(test_sat_edges),
+        cmocka_unit_test(test_sat_edges), cmocka_unit_test(test_sat_uniform_matches_pairs),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -147,17 +147,18 @@ void mec_alloc_ff_voltages(const mec_geom_t *geom, const mec_body_vel_t *nu, con
 
 /* ---- saturation ----------------------------------------------------------------------------- */
 
+/* max_i |u_i|, saturated to INT32_MAX: the magnitudes as unsigned values (|INT32_MIN| = 2^31
+ * is exact there), so that no wheel needs a branch of its own */
 static int32_t max_abs4(const int32_t u[MEC_WHEELS])
 {
-    int32_t m = 0;
+    uint32_t m = 0u;
     int i;
+    MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; ++i) {
-        const int32_t a = mec_abs_sat_s32(u[i]);
-        if (a > m) {
-            m = a;
-        }
+        const uint32_t a = (u[i] < 0) ? (uint32_t)0u - (uint32_t)u[i] : (uint32_t)u[i];
+        m = (a > m) ? a : m;
     }
-    return m;
+    return (m > (uint32_t)INT32_MAX) ? INT32_MAX : (int32_t)m;
 }
 
 /*
@@ -219,22 +220,41 @@ static int32_t null_alpha_q16(const mec_geom_t *geom, const int32_t u[MEC_WHEELS
  * The same min-max when every |n_i| is a (geom->null_uniform): v_pq = (s_p U_p - s_q U_q) / 2,
  * largest for p the wheel of the largest s U and q that of the smallest, so alpha =
  * -(max + min) / (2 a) with no pair to search; and alpha n_i = +-alpha a, one product for all
- * four wheels (the step is exactly proportional to n). Returns alpha a in Q16.
+ * four wheels (the step is exactly proportional to n). Writes U + alpha n into shifted.
+ * When every |U_i| < 2^30 (the control tick's commands, in practice) nothing can overflow:
+ * |s U| < 2^30, |max + min| < 2^31, |alpha a| <= |max + min| / 2 + 1 < 2^30 and so
+ * |U_i +- alpha a| < 2^31; the same values then come without the saturating operations.
  */
-static int32_t null_step_uniform_q16(const mec_geom_t *geom, const int32_t u[MEC_WHEELS])
+static void null_step_uniform(const mec_geom_t *geom, const int32_t u[MEC_WHEELS], int32_t shifted[MEC_WHEELS])
 {
+    /* |v| < 2^30  <=>  v + 2^30 in [0, 2^31): bit 31 clear in all four */
+    const int small = ((((uint32_t)u[0] + 0x40000000u) | ((uint32_t)u[1] + 0x40000000u) |
+                        ((uint32_t)u[2] + 0x40000000u) | ((uint32_t)u[3] + 0x40000000u)) &
+                       0x80000000u) == 0u;
     int32_t hi = INT32_MIN;
     int32_t lo = INT32_MAX;
     int32_t alpha;
+    int32_t step;
     int i;
+    MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; ++i) {
-        const int32_t su = geom->null_neg[i] ? mec_neg_sat_s32(u[i]) : u[i];
+        const int32_t su = !geom->null_neg[i] ? u[i] : small ? -u[i] : mec_neg_sat_s32(u[i]);
         hi = (su > hi) ? su : hi;
         lo = (su < lo) ? su : lo;
     }
     /* Q16 * Q24 -> Q16, with 1 / (2 a) of any pair */
     alpha = mec_neg_sat_s32(mec_ctl_rshr32_sat(mec_ctl_mul64(mec_add_sat_s32(hi, lo), geom->sat_inv_q24[0][1]), 24u));
-    return mec_ctl_rshr32_sat(mec_ctl_mul64(alpha, geom->null_abs_q30[0]), 30u);
+    step = mec_ctl_rshr32_sat(mec_ctl_mul64(alpha, geom->null_abs_q30[0]), 30u);
+    if (small) {
+        MEC_CTL_UNROLL_WHEELS
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            shifted[i] = geom->null_neg[i] ? u[i] - step : u[i] + step;
+        }
+    } else {
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            shifted[i] = geom->null_neg[i] ? mec_sub_sat_s32(u[i], step) : mec_add_sat_s32(u[i], step);
+        }
+    }
 }
 
 uint32_t mec_alloc_saturate(const mec_geom_t *geom, int32_t volt_q16[MEC_WHEELS], int32_t limit_q16)
@@ -258,10 +278,7 @@ uint32_t mec_alloc_saturate(const mec_geom_t *geom, int32_t volt_q16[MEC_WHEELS]
         int32_t shifted[MEC_WHEELS];
         int32_t m2;
         if (geom->null_uniform) {
-            const int32_t step = null_step_uniform_q16(geom, volt_q16);
-            for (i = 0; i < MEC_WHEELS; ++i) {
-                shifted[i] = geom->null_neg[i] ? mec_sub_sat_s32(volt_q16[i], step) : mec_add_sat_s32(volt_q16[i], step);
-            }
+            null_step_uniform(geom, volt_q16, shifted);
         } else {
             const int32_t alpha = null_alpha_q16(geom, volt_q16);
             for (i = 0; i < MEC_WHEELS; ++i) {
