@@ -149,7 +149,7 @@ void mec_alloc_ff_voltages(const mec_geom_t *geom, const mec_body_vel_t *nu, con
 
 /* max_i |u_i|, saturated to INT32_MAX: the magnitudes as unsigned values (|INT32_MIN| = 2^31
  * is exact there), so that no wheel needs a branch of its own */
-static int32_t max_abs4(const int32_t u[MEC_WHEELS])
+static MEC_CTL_NOINLINE int32_t max_abs4(const int32_t u[MEC_WHEELS])
 {
     uint32_t m = 0u;
     int i;
@@ -184,53 +184,47 @@ static inline uint64_t null_pair_value(const mec_geom_t *geom, const int32_t su[
     return mec_mul_u32_u64((uint32_t)(mag >> 30), (uint32_t)geom->sat_inv_q24[p][q]);
 }
 
-#define MEC_ALLOC_NULL_PAIR(P, Q)                                \
-    do {                                                         \
-        const uint64_t v_ = null_pair_value(geom, su, (P), (Q)); \
-        if (v_ > best_v) {                                       \
-            best_v = v_;                                         \
-            best_p = (P);                                        \
-            best_q = (Q);                                        \
-        }                                                        \
-    } while (0)
+/* the six pairs p < q of the four wheels, as (p, q) */
+static const uint8_t mec_alloc_null_pairs[6][2] = {{0u, 1u}, {0u, 2u}, {0u, 3u}, {1u, 2u}, {1u, 3u}, {2u, 3u}};
 
-static int32_t null_alpha_q16(const mec_geom_t *geom, const int32_t u[MEC_WHEELS])
+/* Out of line and a loop: the general geometry's path (the symmetric robots take the closed
+ * form below), kept small for the board images. */
+static MEC_RARE_FN int32_t null_alpha_q16(const mec_geom_t *geom, const int32_t u[MEC_WHEELS])
 {
     int32_t su[MEC_WHEELS];
-    uint64_t best_v;
+    uint64_t best_v = 0u;
     int best_p = 0;
     int best_q = 1;
-    int p;
-    for (p = 0; p < MEC_WHEELS; ++p) {
-        su[p] = geom->null_neg[p] ? mec_neg_sat_s32(u[p]) : u[p];
+    int k;
+    for (k = 0; k < MEC_WHEELS; ++k) {
+        su[k] = geom->null_neg[k] ? mec_neg_sat_s32(u[k]) : u[k];
     }
-    best_v = null_pair_value(geom, su, 0, 1);
-    MEC_ALLOC_NULL_PAIR(0, 2);
-    MEC_ALLOC_NULL_PAIR(0, 3);
-    MEC_ALLOC_NULL_PAIR(1, 2);
-    MEC_ALLOC_NULL_PAIR(1, 3);
-    MEC_ALLOC_NULL_PAIR(2, 3);
+    for (k = 0; k < 6; ++k) {
+        const int p = mec_alloc_null_pairs[k][0];
+        const int q = mec_alloc_null_pairs[k][1];
+        const uint64_t v = null_pair_value(geom, su, p, q);
+        if ((k == 0) || (v > best_v)) {
+            best_v = v;
+            best_p = p;
+            best_q = q;
+        }
+    }
     /* Q16 * Q24 -> Q16 */
     return mec_neg_sat_s32(mec_ctl_rshr32_sat(
         mec_ctl_mul64(mec_add_sat_s32(su[best_p], su[best_q]), geom->sat_inv_q24[best_p][best_q]), 24u));
 }
-#undef MEC_ALLOC_NULL_PAIR
 
 /*
- * The same min-max when every |n_i| is a (geom->null_uniform): v_pq = (s_p U_p - s_q U_q) / 2,
- * largest for p the wheel of the largest s U and q that of the smallest, so alpha =
- * -(max + min) / (2 a) with no pair to search; and alpha n_i = +-alpha a, one product for all
- * four wheels (the step is exactly proportional to n). Writes U + alpha n into shifted.
- * When every |U_i| < 2^30 (the control tick's commands, in practice) nothing can overflow:
- * |s U| < 2^30, |max + min| < 2^31, |alpha a| <= |max + min| / 2 + 1 < 2^30 and so
- * |U_i +- alpha a| < 2^31; the same values then come without the saturating operations.
+ * The same min-max when every |n_i| is a (geom->null_uniform) and every |U_i| < 2^30 (the
+ * control tick's commands, in practice): v_pq = (s_p U_p - s_q U_q) / 2, largest for p the
+ * wheel of the largest s U and q that of the smallest, so alpha = -(max + min) / (2 a) with no
+ * pair to search; and alpha n_i = +-alpha a, one product for all four wheels (the step is
+ * exactly proportional to n). Nothing can overflow: |s U| < 2^30, |max + min| < 2^31 and
+ * |alpha a| <= |max + min| / 2 + 1 < 2^30, so |U_i +- alpha a| < 2^31. Writes U + alpha n into
+ * shifted.
  */
 static void null_step_uniform(const mec_geom_t *geom, const int32_t u[MEC_WHEELS], int32_t shifted[MEC_WHEELS])
 {
-    /* |v| < 2^30  <=>  v + 2^30 in [0, 2^31): bit 31 clear in all four */
-    const int small = ((((uint32_t)u[0] + 0x40000000u) | ((uint32_t)u[1] + 0x40000000u) |
-                        ((uint32_t)u[2] + 0x40000000u) | ((uint32_t)u[3] + 0x40000000u)) &
-                       0x80000000u) == 0u;
     int32_t hi = INT32_MIN;
     int32_t lo = INT32_MAX;
     int32_t alpha;
@@ -238,22 +232,16 @@ static void null_step_uniform(const mec_geom_t *geom, const int32_t u[MEC_WHEELS
     int i;
     MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; ++i) {
-        const int32_t su = !geom->null_neg[i] ? u[i] : small ? -u[i] : mec_neg_sat_s32(u[i]);
+        const int32_t su = geom->null_neg[i] ? -u[i] : u[i];
         hi = (su > hi) ? su : hi;
         lo = (su < lo) ? su : lo;
     }
     /* Q16 * Q24 -> Q16, with 1 / (2 a) of any pair */
-    alpha = mec_neg_sat_s32(mec_ctl_rshr32_sat(mec_ctl_mul64(mec_add_sat_s32(hi, lo), geom->sat_inv_q24[0][1]), 24u));
+    alpha = -mec_ctl_rshr32_sat(mec_ctl_mul64(hi + lo, geom->sat_inv_q24[0][1]), 24u);
     step = mec_ctl_rshr32_sat(mec_ctl_mul64(alpha, geom->null_abs_q30[0]), 30u);
-    if (small) {
-        MEC_CTL_UNROLL_WHEELS
-        for (i = 0; i < MEC_WHEELS; ++i) {
-            shifted[i] = geom->null_neg[i] ? u[i] - step : u[i] + step;
-        }
-    } else {
-        for (i = 0; i < MEC_WHEELS; ++i) {
-            shifted[i] = geom->null_neg[i] ? mec_sub_sat_s32(u[i], step) : mec_add_sat_s32(u[i], step);
-        }
+    MEC_CTL_UNROLL_WHEELS
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        shifted[i] = geom->null_neg[i] ? u[i] - step : u[i] + step;
     }
 }
 
@@ -277,7 +265,10 @@ uint32_t mec_alloc_saturate(const mec_geom_t *geom, int32_t volt_q16[MEC_WHEELS]
     {
         int32_t shifted[MEC_WHEELS];
         int32_t m2;
-        if (geom->null_uniform) {
+        /* |U_i| < 2^30  <=>  U_i + 2^30 in [0, 2^31): bit 31 clear in all four */
+        const uint32_t wide = ((uint32_t)volt_q16[0] + 0x40000000u) | ((uint32_t)volt_q16[1] + 0x40000000u) |
+                              ((uint32_t)volt_q16[2] + 0x40000000u) | ((uint32_t)volt_q16[3] + 0x40000000u);
+        if ((geom->null_uniform != 0) && ((wide & 0x80000000u) == 0u)) {
             null_step_uniform(geom, volt_q16, shifted);
         } else {
             const int32_t alpha = null_alpha_q16(geom, volt_q16);

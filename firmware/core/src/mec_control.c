@@ -163,6 +163,15 @@ static inline int32_t dot2_hi(int32_t a, int32_t x, int32_t b, int32_t y)
     return mec_s32_from_u32((uint32_t)(t >> 32));
 }
 
+/* Both rotations of the reference for inputs at or above the bound of rot_inputs_small (32 m/s
+ * or 512 m/s^2 per axis): rare, out of line. */
+static MEC_RARE_FN void rot_minus_wide(int32_t c, int32_t s, const mec_traj_motion_t *ref, mec_body_vel_t *nu,
+                                       mec_body_acc_t *acc)
+{
+    rot_minus(c, s, ref->vx_q24_m_s, ref->vy_q24_m_s, &nu->vx_q24_m_s, &nu->vy_q24_m_s);
+    rot_minus(c, s, ref->ax_q20_m_s2, ref->ay_q20_m_s2, &acc->ax_q20_m_s2, &acc->ay_q20_m_s2);
+}
+
 static inline void rot_minus_small(int32_t c, int32_t s, int32_t x, int32_t y, int32_t *bx, int32_t *by)
 {
 #if MEC_FIX_MUL_16X16 && !MEC_CTL_DOT_ASM
@@ -381,8 +390,7 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
             rot_minus_small(c30, s30, ref.vx_q24_m_s, ref.vy_q24_m_s, &nu.vx_q24_m_s, &nu.vy_q24_m_s);
             rot_minus_small(c30, s30, ref.ax_q20_m_s2, ref.ay_q20_m_s2, &acc.ax_q20_m_s2, &acc.ay_q20_m_s2);
         } else {
-            rot_minus(c30, s30, ref.vx_q24_m_s, ref.vy_q24_m_s, &nu.vx_q24_m_s, &nu.vy_q24_m_s);
-            rot_minus(c30, s30, ref.ax_q20_m_s2, ref.ay_q20_m_s2, &acc.ax_q20_m_s2, &acc.ay_q20_m_s2);
+            rot_minus_wide(c30, s30, &ref, &nu, &acc);
         }
         nu.omega_q24_rad_s = ref.omega_q24_rad_s;
         acc.alpha_q20_rad_s2 = ref.alpha_q20_rad_s2;
@@ -430,20 +438,14 @@ mec_status_t mec_control_tick(mec_ctl_t *ctl, const mec_ctl_input_t *in, mec_ctl
                 bad |= (v > plim2) ? 1u : 0u;
             }
         }
-    } else if (ctl->odom.counter_bits == 16u) {
-        for (i = 0; i < MEC_WHEELS; ++i) {
-            const int32_t d = mec_s32_from_u16((uint16_t)((in->enc_counts[i] - ctl->odom.last_counts[i]) & 0xFFFFu));
-            const int32_t r = mec_ctl_clamp_bits(mec_ctl_sat32(mec_ctl_mul64(d, g->rate_per_count_q16)), 30u);
-            out->rate_meas_q16[i] = r;
-            {
-                const uint32_t v = (uint32_t)r + plim;
-                bad |= (v > plim2) ? 1u : 0u;
-            }
-        }
     } else {
+        /* the delta sign-extended from the counter's width, 16 or 32 bits: shifted up by
+         * 32 - bits and arithmetically back (mec_s32_from_u32 of the shifted value, then a
+         * division by 2^sh rounding down: the arithmetic shift, without its undefined forms) */
+        const uint32_t sh = 32u - ctl->odom.counter_bits;
         MEC_CTL_UNROLL_WHEELS
         for (i = 0; i < MEC_WHEELS; ++i) {
-            const int32_t d = mec_s32_from_u32(in->enc_counts[i] - ctl->odom.last_counts[i]);
+            const int32_t d = mec_asr_s32(mec_s32_from_u32((in->enc_counts[i] - ctl->odom.last_counts[i]) << sh), sh);
             const int32_t r = mec_ctl_clamp_bits(mec_ctl_sat32(mec_ctl_mul64(d, g->rate_per_count_q16)), 30u);
             out->rate_meas_q16[i] = r;
             {

@@ -44,6 +44,18 @@
 #define MEC_SETUP_FN
 #endif
 
+/* Before a function of the tick that runs only for rare inputs (the supply saturation's pair
+ * search, taken by a robot whose |n_i| differ, and only on a saturated tick): optimised for
+ * size under the same MEC_CORE_SETUP_FOR_SIZE, and never inlined. The benchmark images count
+ * it at -O2. */
+#if defined(__GNUC__) && defined(MEC_CORE_SETUP_FOR_SIZE)
+#define MEC_RARE_FN __attribute__((cold, noinline))
+#elif defined(__GNUC__)
+#define MEC_RARE_FN __attribute__((noinline))
+#else
+#define MEC_RARE_FN
+#endif
+
 /* floor(x / 2^16): mec_asr_s32(x, 16), one ASRS on ARMv6-M, where gcc keeps the portable
  * form's branch */
 static inline int32_t mec_ctl_asr16(int32_t x)
