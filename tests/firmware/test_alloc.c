@@ -275,8 +275,9 @@ static void test_sat_edges(void **state)
 
 /* The closed form of the null step for a symmetric robot against the search over the wheel
  * pairs on the same geometry (null_uniform cleared): the same command within the rounding of
- * the step (one rounding for all wheels against one per wheel), the same flags, the limit
- * kept; over the whole int32 range, where the closed form leaves its overflow-free shortcut. */
+ * the step (one rounding for all wheels against one per wheel), the same scaling, the limit
+ * kept; over the whole int32 range, where commands from 2^30 on (16384 V) take the pair search
+ * on the symmetric robot as well. */
 static void test_sat_uniform_matches_pairs(void **state)
 {
     mec_robot_params_t p;

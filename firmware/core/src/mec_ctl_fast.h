@@ -45,9 +45,10 @@
 #endif
 
 /* Before a function of the tick that runs only for rare inputs (the supply saturation's pair
- * search, taken by a robot whose |n_i| differ, and only on a saturated tick): optimised for
- * size under the same MEC_CORE_SETUP_FOR_SIZE, and never inlined. The benchmark images count
- * it at -O2. */
+ * search: a robot whose |n_i| differ, on a saturated tick, or a command beyond 16384 V; the
+ * rotation of a reference beyond 32 m/s): never inlined, so that the board images carry one
+ * copy, and marked cold there (MEC_CORE_SETUP_FOR_SIZE). The benchmark images count it at
+ * -O2. */
 #if defined(__GNUC__) && defined(MEC_CORE_SETUP_FOR_SIZE)
 #define MEC_RARE_FN __attribute__((cold, noinline))
 #elif defined(__GNUC__)

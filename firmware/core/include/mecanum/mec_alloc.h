@@ -82,7 +82,8 @@ void mec_alloc_ff_voltages(const mec_geom_t *geom, const mec_body_vel_t *nu, con
  * Otherwise:
  *  1. U += alpha n with the alpha that minimises max_i |U_i + alpha n_i| (exact min-max over
  *     the crossings of the wheels' lines, six pairs of wheels, using the precomputed
- *     1/(|n_p| + |n_q|)). Since K^T n = 0 this
+ *     1/(|n_p| + |n_q|); in closed form, from the largest and the smallest sign(n_i) U_i, for a
+ *     symmetric robot (mec_geom_t.null_uniform) and commands below 16384 V). Since K^T n = 0 this
  *     changes no body force: the motion is unchanged. Sets MEC_ALLOC_SAT_NULL.
  *  2. If still max |U_i| > limit_q16, every U_i is multiplied by limit / max |U_i| (one
  *     division), so the voltage vector keeps its direction; at steady state U is proportional
