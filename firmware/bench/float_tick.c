@@ -130,7 +130,11 @@ int32_t ft_setup(ft_ctl_t *ctl, const mec_robot_params_t *p)
         g->null_vec[i] *= sign / norm;
         g->null_abs[i] = ft_absf(g->null_vec[i]);
     }
+    g->null_uniform = 1u;
     for (uint32_t i = 0u; i < FT_WHEELS; i++) {
+        if (ft_absf(g->null_abs[i] - g->null_abs[0]) > 1e-6f * g->null_abs[0]) {
+            g->null_uniform = 0u;
+        }
         for (uint32_t j = 0u; j < FT_WHEELS; j++) {
             const float d = g->null_abs[i] + g->null_abs[j];
             g->sat_inv[i][j] = d > 1e-6f ? 1.0f / d : 0.0f;
@@ -325,7 +329,8 @@ FT_STAGE static void ft_alloc(const ft_geom_t *g, const float nu[3], const float
     }
 }
 
-/* max_i |U_i| after the exact min-max step along n, then scaling (mec_alloc_saturate). */
+/* max_i |U_i| after the exact min-max step along n, then scaling (mec_alloc_saturate, the same
+ * algorithm: the closed form for a robot whose |n_i| are equal, else the six wheel pairs). */
 FT_STAGE static uint32_t ft_saturate(const ft_geom_t *g, float u[FT_WHEELS])
 {
     const float limit = g->supply_v;
@@ -338,32 +343,53 @@ FT_STAGE static uint32_t ft_saturate(const ft_geom_t *g, float u[FT_WHEELS])
     }
     /*
      * max_i |U_i + alpha n_i| is convex and piecewise linear in alpha; its minimum lies where a
-     * rising piece sgn(n_p)(U_p + alpha n_p) meets a falling one -sgn(n_q)(U_q + alpha n_q):
-     * alpha = (-sgn(n_q) U_q - sgn(n_p) U_p) / (|n_p| + |n_q|). Try all 16 pairs.
+     * rising piece s_p U_p + |n_p| alpha meets a falling one -s_q U_q - |n_q| alpha (s = sgn n),
+     * at the value |s_p U_p |n_q| - s_q U_q |n_p|| / (|n_p| + |n_q|) largest over the pairs, and
+     * alpha = -(s_p U_p + s_q U_q) / (|n_p| + |n_q|).
      */
-    float best_alpha = 0.0f, best_peak = peak;
-    for (uint32_t p = 0u; p < FT_WHEELS; p++) {
-        const float up = g->null_vec[p] < 0.0f ? -u[p] : u[p];
-        for (uint32_t q = 0u; q < FT_WHEELS; q++) {
-            const float uq = g->null_vec[q] < 0.0f ? -u[q] : u[q];
-            const float alpha = -(up + uq) * g->sat_inv[p][q];
-            float m = 0.0f;
-            for (uint32_t i = 0u; i < FT_WHEELS; i++) {
-                const float v = ft_absf(u[i] + alpha * g->null_vec[i]);
-                m = v > m ? v : m;
-            }
-            if (m < best_peak) {
-                best_peak = m;
-                best_alpha = alpha;
+    float su[FT_WHEELS];
+    for (uint32_t i = 0u; i < FT_WHEELS; i++) {
+        su[i] = g->null_vec[i] < 0.0f ? -u[i] : u[i];
+    }
+    uint32_t bp = 0u, bq = 1u;
+    if (g->null_uniform != 0u) {
+        for (uint32_t i = 1u; i < FT_WHEELS; i++) {
+            bp = su[i] > su[bp] ? i : bp;
+            bq = su[i] < su[bq] ? i : bq;
+        }
+        if (bp == bq) { /* all equal: any pair */
+            bq = (bp + 1u) % FT_WHEELS;
+        }
+    } else {
+        float best = -1.0f;
+        for (uint32_t p = 0u; p < FT_WHEELS; p++) {
+            for (uint32_t q = p + 1u; q < FT_WHEELS; q++) {
+                const float v = ft_absf(su[p] * g->null_abs[q] - su[q] * g->null_abs[p]) * g->sat_inv[p][q];
+                if (v > best) {
+                    best = v;
+                    bp = p;
+                    bq = q;
+                }
             }
         }
     }
-    uint32_t flags = 1u;
+    const float alpha = -(su[bp] + su[bq]) * g->sat_inv[bp][bq];
+    float w[FT_WHEELS];
+    float peak2 = 0.0f;
     for (uint32_t i = 0u; i < FT_WHEELS; i++) {
-        u[i] += best_alpha * g->null_vec[i];
+        w[i] = u[i] + alpha * g->null_vec[i];
+        peak2 = ft_absf(w[i]) > peak2 ? ft_absf(w[i]) : peak2;
     }
-    if (best_peak > limit) {
-        const float scale = limit / best_peak;
+    uint32_t flags = 0u;
+    if (peak2 < peak) {
+        for (uint32_t i = 0u; i < FT_WHEELS; i++) {
+            u[i] = w[i];
+        }
+        peak = peak2;
+        flags = 1u;
+    }
+    if (peak > limit) {
+        const float scale = limit / peak;
         for (uint32_t i = 0u; i < FT_WHEELS; i++) {
             u[i] *= scale;
         }

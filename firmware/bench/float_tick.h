@@ -33,6 +33,7 @@ typedef struct ft_geom {
     float null_vec[FT_WHEELS];      /* n, unit, K^T n = 0 */
     float null_abs[FT_WHEELS];      /* |n_i| */
     float sat_inv[FT_WHEELS][FT_WHEELS]; /* 1 / (|n_p| + |n_q|) */
+    uint32_t null_uniform;          /* every |n_i| the same (to 1e-6): the closed-form null step */
     float ff_acc[FT_WHEELS][3];     /* N m per (a_x, a_y, omega_dot) */
     float ff_cor[FT_WHEELS][2];     /* N m per (h_x, h_y), h = omega z x v */
     float ff_cen[FT_WHEELS];        /* N m per omega^2 */
