@@ -297,6 +297,8 @@ def run(argv: Sequence[str]) -> int:
                  "value": stats.steady_max(period), "unit": "instructions", "command": command},
             ]
         figures += [
+            {"name": f"{cpu} float tick, max without segment switch", "value": flt.steady_max(),
+             "unit": "instructions", "command": command},
             {"name": f"{cpu} float tick, max", "value": flt.maximum,
              "unit": "instructions", "command": command},
         ]
