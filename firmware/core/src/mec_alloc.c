@@ -215,33 +215,42 @@ static MEC_RARE_FN int32_t null_alpha_q16(const mec_geom_t *geom, const int32_t 
 }
 
 /*
- * The same min-max when every |n_i| is a (geom->null_uniform) and every |U_i| < 2^30 (the
- * control tick's commands, in practice): v_pq = (s_p U_p - s_q U_q) / 2, largest for p the
- * wheel of the largest s U and q that of the smallest, so alpha = -(max + min) / (2 a) with no
- * pair to search; and alpha n_i = +-alpha a, one product for all four wheels (the step is
- * exactly proportional to n). Nothing can overflow: |s U| < 2^30, |max + min| < 2^31 and
- * |alpha a| <= |max + min| / 2 + 1 < 2^30, so |U_i +- alpha a| < 2^31. Writes U + alpha n into
- * shifted.
+ * The same min-max when every |n_i| is a (geom->null_uniform): with w_i = sign(n_i) U_i,
+ * |U_i + alpha n_i| = |w_i + alpha a|, so the best step moves every w_i by the same
+ * t = alpha a and the optimum is t = -(max w + min w) / 2, where max |.| = (max w - min w) / 2:
+ * the pair search and both products reduce to the extremes of w. Here t is the floor of that
+ * quotient negated, so that the largest |w_i + t| is ceil((max w - min w) / 2), within half a
+ * unit of the exact optimum. Only for |U_i| < 2^30 (the control tick's commands, in practice):
+ * then nothing overflows (|w| < 2^30, |max + min| < 2^31, |w_i + t| < 2^31).
  */
-static void null_step_uniform(const mec_geom_t *geom, const int32_t u[MEC_WHEELS], int32_t shifted[MEC_WHEELS])
+static inline void null_extremes_uniform(const mec_geom_t *geom, const int32_t u[MEC_WHEELS], int32_t *hi,
+                                         int32_t *lo)
 {
-    int32_t hi = INT32_MIN;
-    int32_t lo = INT32_MAX;
-    int32_t alpha;
-    int32_t step;
+    int32_t h = INT32_MIN;
+    int32_t l = INT32_MAX;
     int i;
     MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; ++i) {
-        const int32_t su = geom->null_neg[i] ? -u[i] : u[i];
-        hi = (su > hi) ? su : hi;
-        lo = (su < lo) ? su : lo;
+        const int32_t w = geom->null_neg[i] ? -u[i] : u[i];
+        h = (w > h) ? w : h;
+        l = (w < l) ? w : l;
     }
-    /* Q16 * Q24 -> Q16, with 1 / (2 a) of any pair */
-    alpha = -mec_ctl_rshr32_sat(mec_ctl_mul64(hi + lo, geom->sat_inv_q24[0][1]), 24u);
-    step = mec_ctl_rshr32_sat(mec_ctl_mul64(alpha, geom->null_abs_q30[0]), 30u);
-    MEC_CTL_UNROLL_WHEELS
+    *hi = h;
+    *lo = l;
+}
+
+/* Scales the command so that max |U_i| = m comes to the limit (m > limit > 0): scale = limit / m
+ * < 1 in Q31, rounded down, and magnitudes rounded down, so the result never exceeds the
+ * limit. The one division of the tick. */
+static void scale_to_limit(int32_t volt_q16[MEC_WHEELS], int32_t m, int32_t limit_q16)
+{
+    const uint32_t scale_q31 = (uint32_t)(((uint64_t)(uint32_t)limit_q16 << 31) / (uint32_t)m);
+    int i;
     for (i = 0; i < MEC_WHEELS; ++i) {
-        shifted[i] = geom->null_neg[i] ? u[i] - step : u[i] + step;
+        const int32_t v = volt_q16[i];
+        const uint32_t mag = (v < 0) ? (uint32_t)0u - (uint32_t)v : (uint32_t)v;
+        const uint32_t out = (uint32_t)(((uint64_t)mag * scale_q31) >> 31);
+        volt_q16[i] = (v < 0) ? -(int32_t)out : (int32_t)out;
     }
 }
 
@@ -250,6 +259,9 @@ uint32_t mec_alloc_saturate(const mec_geom_t *geom, int32_t volt_q16[MEC_WHEELS]
     uint32_t flags = 0u;
     int32_t m;
     int i;
+    /* |U_i| < 2^30  <=>  U_i + 2^30 in [0, 2^31): bit 31 clear in all four */
+    const uint32_t wide = ((uint32_t)volt_q16[0] + 0x40000000u) | ((uint32_t)volt_q16[1] + 0x40000000u) |
+                          ((uint32_t)volt_q16[2] + 0x40000000u) | ((uint32_t)volt_q16[3] + 0x40000000u);
 
     if (limit_q16 <= 0) {
         for (i = 0; i < MEC_WHEELS; ++i) {
@@ -257,24 +269,37 @@ uint32_t mec_alloc_saturate(const mec_geom_t *geom, int32_t volt_q16[MEC_WHEELS]
         }
         return MEC_ALLOC_SAT_NULL | MEC_ALLOC_SAT_SCALED;
     }
-    m = max_abs4(volt_q16);
-    if (m <= limit_q16) {
-        return 0u;
-    }
-
-    {
+    if ((geom->null_uniform != 0) && ((wide & 0x80000000u) == 0u)) {
+        int32_t hi;
+        int32_t lo;
+        int32_t t;
+        int32_t m2;
+        null_extremes_uniform(geom, volt_q16, &hi, &lo);
+        m = (hi > -lo) ? hi : -lo; /* max |U_i| = max |w_i| */
+        if (m <= limit_q16) {
+            return 0u;
+        }
+        t = -mec_asr_s32(hi + lo, 1u);
+        m2 = hi + t;
+        if (m2 < m) {
+            MEC_CTL_UNROLL_WHEELS
+            for (i = 0; i < MEC_WHEELS; ++i) {
+                volt_q16[i] = geom->null_neg[i] ? volt_q16[i] - t : volt_q16[i] + t;
+            }
+            m = m2;
+            flags |= MEC_ALLOC_SAT_NULL;
+        }
+    } else {
         int32_t shifted[MEC_WHEELS];
         int32_t m2;
-        /* |U_i| < 2^30  <=>  U_i + 2^30 in [0, 2^31): bit 31 clear in all four */
-        const uint32_t wide = ((uint32_t)volt_q16[0] + 0x40000000u) | ((uint32_t)volt_q16[1] + 0x40000000u) |
-                              ((uint32_t)volt_q16[2] + 0x40000000u) | ((uint32_t)volt_q16[3] + 0x40000000u);
-        if ((geom->null_uniform != 0) && ((wide & 0x80000000u) == 0u)) {
-            null_step_uniform(geom, volt_q16, shifted);
-        } else {
-            const int32_t alpha = null_alpha_q16(geom, volt_q16);
-            for (i = 0; i < MEC_WHEELS; ++i) {
-                shifted[i] = mec_add_sat_s32(volt_q16[i], mec_ctl_rshr32_sat(mec_ctl_mul64(alpha, geom->null_q30[i]), 30u));
-            }
+        int32_t alpha;
+        m = max_abs4(volt_q16);
+        if (m <= limit_q16) {
+            return 0u;
+        }
+        alpha = null_alpha_q16(geom, volt_q16);
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            shifted[i] = mec_add_sat_s32(volt_q16[i], mec_ctl_rshr32_sat(mec_ctl_mul64(alpha, geom->null_q30[i]), 30u));
         }
         m2 = max_abs4(shifted);
         /* rounding can make a tiny alpha useless; keep the command unless it really helps */
@@ -286,17 +311,8 @@ uint32_t mec_alloc_saturate(const mec_geom_t *geom, int32_t volt_q16[MEC_WHEELS]
             flags |= MEC_ALLOC_SAT_NULL;
         }
     }
-
     if (m > limit_q16) {
-        /* scale = limit / m < 1 in Q31, rounded down, and magnitudes rounded down: the result
-         * never exceeds the limit. The one division of the tick. */
-        const uint32_t scale_q31 = (uint32_t)(((uint64_t)(uint32_t)limit_q16 << 31) / (uint32_t)m);
-        for (i = 0; i < MEC_WHEELS; ++i) {
-            const int32_t v = volt_q16[i];
-            const uint32_t mag = (v < 0) ? (uint32_t)0u - (uint32_t)v : (uint32_t)v;
-            const uint32_t out = (uint32_t)(((uint64_t)mag * scale_q31) >> 31);
-            volt_q16[i] = (v < 0) ? -(int32_t)out : (int32_t)out;
-        }
+        scale_to_limit(volt_q16, m, limit_q16);
         flags |= MEC_ALLOC_SAT_SCALED;
     }
     return flags;
