@@ -120,7 +120,7 @@ enum mec_ctl_slip {
 
 /*
  * The controller. All fields are owned by the mec_control_* functions; read them freely
- * (telemetry), write them only through the functions. Size: about 1.2 kB.
+ * (telemetry), write them only through the functions. Size: about 1.4 kB (1,360 B on 32-bit ARM).
  */
 typedef struct mec_ctl {
     mec_robot_params_t params;
