@@ -144,6 +144,16 @@ static int make_traj(mec_traj_point_t *start, mec_traj_segment_t segs[3], double
     return 3;
 }
 
+/* The general robot on the drive of make_traj (1.5 m/s, 3 rad/s), started without a cache. */
+static void start_general_drive(mec_ctl_t *ctl, mec_robot_params_t *p, plant_t *pl, mec_traj_point_t *start,
+                                mec_traj_segment_t segs[3])
+{
+    robot_general(p);
+    make_ctl(ctl, p, pl);
+    (void)make_traj(start, segs, 1.5, 3.0);
+    assert_int_equal(mec_control_start(ctl, start, segs, 3, NULL), MEC_OK);
+}
+
 typedef struct {
     double max_rate_err;     /* while running, after the first 50 ticks */
     double mean_rate_err;
@@ -369,10 +379,7 @@ static void test_deterministic_and_stop(void **state)
     mec_traj_segment_t segs[3];
     int t;
     (void)state;
-    robot_general(&p);
-    make_ctl(&a, &p, &pl);
-    (void)make_traj(&start, segs, 1.5, 3.0);
-    assert_int_equal(mec_control_start(&a, &start, segs, 3, NULL), MEC_OK);
+    start_general_drive(&a, &p, &pl, &start, segs);
     b = a;
     /* b runs from a coefficient cache: the outputs must not differ */
     assert_int_equal(mec_control_start_cached(&b, &start, segs, 3, cache, NULL), MEC_OK);
@@ -866,10 +873,7 @@ static void test_tick_then_odometry(void **state)
     mec_traj_segment_t segs[3];
     int t, i;
     (void)state;
-    robot_general(&p);
-    make_ctl(&a, &p, &pl);
-    (void)make_traj(&start, segs, 1.5, 3.0);
-    assert_int_equal(mec_control_start(&a, &start, segs, 3, NULL), MEC_OK);
+    start_general_drive(&a, &p, &pl, &start, segs);
     b = a;
     for (t = 0; t < 1500; ++t) {
         mec_ctl_input_t in;
