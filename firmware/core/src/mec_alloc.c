@@ -8,6 +8,7 @@
  */
 #include "mecanum/mec_alloc.h"
 
+#include "mec_alloc_null.h"
 #include "mec_ctl_dot.h"
 
 /* mec_ctl_dot7 takes one row of the fused feedforward */
@@ -197,7 +198,7 @@ static MEC_RARE_FN int32_t null_alpha_q16(const mec_geom_t *geom, const int32_t 
     int best_q = 1;
     int k;
     for (k = 0; k < MEC_WHEELS; ++k) {
-        su[k] = geom->null_neg[k] ? mec_neg_sat_s32(u[k]) : u[k];
+        su[k] = (geom->null_sign[k] < 0) ? mec_neg_sat_s32(u[k]) : u[k];
     }
     for (k = 0; k < 6; ++k) {
         const int p = mec_alloc_null_pairs[k][0];
@@ -214,15 +215,7 @@ static MEC_RARE_FN int32_t null_alpha_q16(const mec_geom_t *geom, const int32_t 
         mec_ctl_mul64(mec_add_sat_s32(su[best_p], su[best_q]), geom->sat_inv_q24[best_p][best_q]), 24u));
 }
 
-/*
- * The same min-max when every |n_i| is a (geom->null_uniform): with w_i = sign(n_i) U_i,
- * |U_i + alpha n_i| = |w_i + alpha a|, so the best step moves every w_i by the same
- * t = alpha a and the optimum is t = -(max w + min w) / 2, where max |.| = (max w - min w) / 2:
- * the pair search and both products reduce to the extremes of w. Here t is the floor of that
- * quotient negated, so that the largest |w_i + t| is ceil((max w - min w) / 2), within half a
- * unit of the exact optimum. Only for |U_i| < 2^30 (the control tick's commands, in practice):
- * then nothing overflows (|w| < 2^30, |max + min| < 2^31, |w_i + t| < 2^31).
- */
+/* the extremes of w_i = sign(n_i) U_i (mec_alloc_null.h) */
 static inline void null_extremes_uniform(const mec_geom_t *geom, const int32_t u[MEC_WHEELS], int32_t *hi,
                                          int32_t *lo)
 {
@@ -231,7 +224,7 @@ static inline void null_extremes_uniform(const mec_geom_t *geom, const int32_t u
     int i;
     MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; ++i) {
-        const int32_t w = geom->null_neg[i] ? -u[i] : u[i];
+        const int32_t w = u[i] * geom->null_sign[i];
         h = (w > h) ? w : h;
         l = (w < l) ? w : l;
     }
@@ -239,10 +232,7 @@ static inline void null_extremes_uniform(const mec_geom_t *geom, const int32_t u
     *lo = l;
 }
 
-/* Scales the command so that max |U_i| = m comes to the limit (m > limit > 0): scale = limit / m
- * < 1 in Q31, rounded down, and magnitudes rounded down, so the result never exceeds the
- * limit. The one division of the tick. */
-static void scale_to_limit(int32_t volt_q16[MEC_WHEELS], int32_t m, int32_t limit_q16)
+void mec_alloc_scale_to_limit(int32_t volt_q16[MEC_WHEELS], int32_t m, int32_t limit_q16)
 {
     const uint32_t scale_q31 = (uint32_t)(((uint64_t)(uint32_t)limit_q16 << 31) / (uint32_t)m);
     int i;
@@ -273,20 +263,17 @@ uint32_t mec_alloc_saturate(const mec_geom_t *geom, int32_t volt_q16[MEC_WHEELS]
         int32_t hi;
         int32_t lo;
         int32_t t;
-        int32_t m2;
         null_extremes_uniform(geom, volt_q16, &hi, &lo);
         m = (hi > -lo) ? hi : -lo; /* max |U_i| = max |w_i| */
         if (m <= limit_q16) {
             return 0u;
         }
-        t = -mec_asr_s32(hi + lo, 1u);
-        m2 = hi + t;
-        if (m2 < m) {
+        t = mec_alloc_null_uniform_step(hi, lo, &m);
+        if (t != 0) {
             MEC_CTL_UNROLL_WHEELS
             for (i = 0; i < MEC_WHEELS; ++i) {
-                volt_q16[i] = geom->null_neg[i] ? volt_q16[i] - t : volt_q16[i] + t;
+                volt_q16[i] += t * geom->null_sign[i];
             }
-            m = m2;
             flags |= MEC_ALLOC_SAT_NULL;
         }
     } else {
@@ -312,7 +299,7 @@ uint32_t mec_alloc_saturate(const mec_geom_t *geom, int32_t volt_q16[MEC_WHEELS]
         }
     }
     if (m > limit_q16) {
-        scale_to_limit(volt_q16, m, limit_q16);
+        mec_alloc_scale_to_limit(volt_q16, m, limit_q16);
         flags |= MEC_ALLOC_SAT_SCALED;
     }
     return flags;

@@ -8,6 +8,7 @@
 
 #include <stddef.h>
 
+#include "mec_alloc_null.h"
 #include "mec_ctl_dot.h"
 
 /* mec_ctl_dot4 takes the null vector */
@@ -214,10 +215,16 @@ static uint32_t saturate(mec_ctl_t *ctl, mec_ctl_output_t *out, int32_t unsat[ME
     return sat;
 }
 
-/* An integrator winds when its error pushes the saturated command further the same way. */
+/* An integrator winds when its error pushes the saturated command further the same way:
+ * err unsat > 0. Where a 32x32->64 multiply is one instruction, the sign of that product
+ * (|.| < 2^62) is tested, without a branch per operand; ARMv6-M compares the signs. */
 static inline int winds(int32_t err, int32_t unsat)
 {
+#if MEC_FIX_MUL_16X16
     return ((err > 0) && (unsat > 0)) || ((err < 0) && (unsat < 0));
+#else
+    return ((int64_t)err * unsat) > 0;
+#endif
 }
 
 static inline int32_t clamp_integ(int32_t v, int32_t lim)
@@ -225,45 +232,57 @@ static inline int32_t clamp_integ(int32_t v, int32_t lim)
     return (v > lim) ? lim : (v < -lim) ? -lim : v;
 }
 
-/*
- * Gains below MEC_GEOM_PI_FAST_* make the per-term limits of the general path unreachable
- * (|e| < 2^31: |kp e| / 2^24 < 2^29 - 2^7 and |ki_dt e| / 2^22 < 2^28 - 2^8), so this form drops
- * them and gives the same bits. One pass per wheel computes the command and steps the
- * integrator; a saturated tick then puts back the integrators that would wind, which is the
- * conditional integration of pi_general.
- */
-static inline uint32_t pi_fast(mec_ctl_t *ctl, mec_ctl_output_t *out)
-{
-    const mec_geom_t *g = &ctl->geom;
-    const uint32_t supply = (uint32_t)g->supply_q16;
-    const int32_t lim = g->supply_q16 * 256; /* supply <= 100 V: fits */
-    /* round(kp e / 2^24) = round((kp 2^8) e / 2^32) and round(ki_dt e / 2^22) =
-     * round((ki_dt 2^10) e / 2^32): the high word of one rounded product (SMMULR on
-     * Cortex-M4); kp_q24 < 2^22 and ki_dt_q30 < 2^19 here, so both scaled gains fit */
-    const int32_t kp_q32 = g->kp_q24 * 256;
-    const int32_t ki_dt_q40 = g->ki_dt_q30 * 1024;
+/* What pi_fast's pass leaves for step 7: the integrators before the step, and the extremes of
+ * w_i = sign(n_i) U_i */
+typedef struct {
     int32_t held[MEC_WHEELS];
-    int32_t unsat[MEC_WHEELS];
-    uint32_t over = 0u;
-    uint32_t flags;
+    int32_t hi;
+    int32_t lo;
+} pi_pass_t;
+
+/*
+ * Step 7 for a symmetric robot (null_uniform), the closed form of mec_alloc_saturate
+ * (mec_alloc_null.h) folded into the tick, for max |U_i| = m > supply: one pass over the
+ * wheels adds the null step sign(n_i) t to each command and puts back the integrator of each
+ * wheel that winds, judged on the command before the step (as sat_fast_general does). The
+ * same bits as mec_alloc_saturate and that test. Commands inside
+ * +-MEC_ALLOC_NULL_UNIFORM_MAX_Q16.
+ */
+static MEC_CTL_NOINLINE uint32_t sat_uniform(mec_ctl_t *ctl, mec_ctl_output_t *out, const pi_pass_t *pass,
+                                             int32_t m)
+{
+    const int32_t *sign = ctl->geom.null_sign;
+    int32_t *integ = ctl->integ_q24;
+    int32_t m_after = m;
+    const int32_t t = mec_alloc_null_uniform_step(pass->hi, pass->lo, &m_after);
+    uint32_t flags = (t != 0) ? MEC_CTL_FLAG_SAT_NULL : 0u;
     int i;
     MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; ++i) {
-        const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
-        const int32_t integ = ctl->integ_q24[i];
-        const int32_t u =
-            mec_ctl_mulr_tick(kp_q32, e, 32u) + mec_ctl_rshr_s32_inside(integ, 8u) + out->volt_ff_q16[i];
-        out->volt_q16[i] = u;
-        over |= ((uint32_t)u + supply > 2u * supply) ? 1u : 0u;
-        held[i] = integ;
-        ctl->integ_q24[i] = clamp_integ(integ + mec_ctl_mulr_tick(ki_dt_q40, e, 32u), lim);
+        const int32_t u = out->volt_q16[i];
+        out->volt_q16[i] = u + t * sign[i];
+        if (winds(out->rate_ref_q16[i] - out->rate_meas_q16[i], u)) {
+            integ[i] = pass->held[i];
+            flags |= MEC_CTL_FLAG_INTEG_HELD;
+        }
     }
-    if (over == 0u) {
-        return 0u;
+    if (m_after > ctl->geom.supply_q16) {
+        mec_alloc_scale_to_limit(out->volt_q16, m_after, ctl->geom.supply_q16);
+        flags |= MEC_CTL_FLAG_SAT_SCALED;
     }
-    flags = saturate(ctl, out, unsat);
+    ctl->sat_ticks += 1u;
+    return flags;
+}
+
+/* Step 7 of pi_fast for the other robots, or commands beyond the closed form's domain:
+ * mec_alloc_saturate, then the integrators of the wheels that wind put back. */
+static MEC_CTL_NOINLINE uint32_t sat_fast_general(mec_ctl_t *ctl, mec_ctl_output_t *out,
+                                                  const int32_t held[MEC_WHEELS])
+{
+    int32_t unsat[MEC_WHEELS];
+    uint32_t flags = saturate(ctl, out, unsat);
+    int i;
     if (flags != 0u) {
-        MEC_CTL_UNROLL_WHEELS
         for (i = 0; i < MEC_WHEELS; ++i) {
             if (winds(out->rate_ref_q16[i] - out->rate_meas_q16[i], unsat[i])) {
                 ctl->integ_q24[i] = held[i];
@@ -272,6 +291,53 @@ static inline uint32_t pi_fast(mec_ctl_t *ctl, mec_ctl_output_t *out)
         }
     }
     return flags;
+}
+
+/*
+ * Gains below MEC_GEOM_PI_FAST_* make the per-term limits of the general path unreachable
+ * (|e| < 2^31: |kp e| / 2^24 < 2^29 - 2^7 and |ki_dt e| / 2^22 < 2^28 - 2^8), so this form drops
+ * them and gives the same bits. One pass per wheel computes the command, the extremes of
+ * sign(n_i) U_i (max |U_i| is the saturation test, and the symmetric robot's null step needs
+ * nothing more) and steps the integrator; a saturated tick then puts back the integrators that
+ * would wind, which is the conditional integration of pi_general.
+ */
+static inline uint32_t pi_fast(mec_ctl_t *ctl, mec_ctl_output_t *out)
+{
+    const mec_geom_t *g = &ctl->geom;
+    const int32_t lim = g->supply_q16 * 256; /* supply <= 100 V: fits */
+    /* round(kp e / 2^24) = round((kp 2^8) e / 2^32) and round(ki_dt e / 2^22) =
+     * round((ki_dt 2^10) e / 2^32): the high word of one rounded product (SMMULR on
+     * Cortex-M4); kp_q24 < 2^22 and ki_dt_q30 < 2^19 here, so both scaled gains fit */
+    const int32_t kp_q32 = g->kp_q24 * 256;
+    const int32_t ki_dt_q40 = g->ki_dt_q30 * 1024;
+    pi_pass_t pass;
+    int32_t hi = INT32_MIN;
+    int32_t lo = INT32_MAX;
+    int32_t m;
+    int i;
+    MEC_CTL_UNROLL_WHEELS
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
+        const int32_t integ = ctl->integ_q24[i];
+        const int32_t u =
+            mec_ctl_mulr_tick(kp_q32, e, 32u) + mec_ctl_rshr_s32_inside(integ, 8u) + out->volt_ff_q16[i];
+        const int32_t w = u * g->null_sign[i]; /* |u| < 2^31 - 2^23 */
+        out->volt_q16[i] = u;
+        hi = (w > hi) ? w : hi;
+        lo = (w < lo) ? w : lo;
+        pass.held[i] = integ;
+        ctl->integ_q24[i] = clamp_integ(integ + mec_ctl_mulr_tick(ki_dt_q40, e, 32u), lim);
+    }
+    m = (hi > -lo) ? hi : -lo; /* |U_i| < 2^31 - 2^23: no overflow */
+    if (m <= g->supply_q16) {
+        return 0u;
+    }
+    if ((g->null_uniform != 0) && (hi <= MEC_ALLOC_NULL_UNIFORM_MAX_Q16) && (lo >= -MEC_ALLOC_NULL_UNIFORM_MAX_Q16)) {
+        pass.hi = hi;
+        pass.lo = lo;
+        return sat_uniform(ctl, out, &pass, m);
+    }
+    return sat_fast_general(ctl, out, pass.held);
 }
 
 /* Any gains mec_geom_compute accepts: every product saturated and clamped. */

@@ -564,7 +564,7 @@ mec_status_t mec_geom_compute(const mec_robot_params_t *params, mec_geom_t *geom
     g.null_uniform = 1;
     for (i = 0; i < MEC_WHEELS; ++i) {
         g.null_abs_q30[i] = (g.null_q30[i] < 0) ? -g.null_q30[i] : g.null_q30[i];
-        g.null_neg[i] = (g.null_q30[i] < 0) ? 1 : 0;
+        g.null_sign[i] = (g.null_q30[i] < 0) ? -1 : 1;
         if (g.null_abs_q30[i] != g.null_abs_q30[0]) {
             g.null_uniform = 0;
         }

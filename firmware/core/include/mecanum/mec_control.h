@@ -123,10 +123,9 @@ enum mec_ctl_slip {
  * (telemetry), write them only through the functions. Size: about 1.4 kB (1,360 B on 32-bit ARM).
  */
 typedef struct mec_ctl {
-    mec_robot_params_t params;
-    mec_geom_t geom;
-    mec_odom_t odom;
-    mec_traj_t traj;
+    /* the per-tick state first, then the geometry (whose tick scalars come first): on
+     * Cortex-M0+ a load or store reaches only the first 128 bytes of a structure in one
+     * instruction */
     int32_t integ_q24[MEC_WHEELS];   /* PI integrators, Q7.24 V */
     int32_t mode;                    /* enum mec_ctl_mode */
     uint32_t ticks;                  /* ticks since init (wraps) */
@@ -140,6 +139,10 @@ typedef struct mec_ctl {
     mec_status_t last_status;        /* the last odometry step's status */
     uint32_t ref_index;              /* trajectory segment and time of the last tick's reference */
     uint32_t ref_elapsed_us;
+    mec_geom_t geom;
+    mec_robot_params_t params;
+    mec_odom_t odom;
+    mec_traj_t traj;
     mec_pose_t ref_hold;             /* idle: the pose at the last tick's start */
 } mec_ctl_t;
 

@@ -120,6 +120,35 @@ typedef struct mec_robot_params {
  * y_ddot). Every entry is rounded to nearest from an exact rational computation.
  */
 typedef struct mec_geom {
+    /* The control tick's scalars first: on Cortex-M0+ a load reaches only the first 128 bytes
+     * of a structure in one instruction (mec_ctl_t puts the geometry right after its per-tick
+     * state). */
+    int32_t ffv_fused;                          /* 1 when the fused matrices are in use */
+    int32_t supply_q16;                         /* supply limit, V, Q15.16 */
+    int32_t kp_q24;                             /* PI proportional gain, V per rad/s */
+    int32_t ki_dt_q30;                          /* ki * period, V per rad/s per tick */
+    int32_t pi_fast;                            /* 1: kp_q24 < MEC_GEOM_PI_FAST_KP_Q24 and
+                                                 * ki_dt_q30 < MEC_GEOM_PI_FAST_KI_Q30 */
+    int32_t rate_per_count_q16;                 /* 2 pi / (cpr * period): rad/s per count/tick */
+    /* Plausibility limit of a measured wheel rate: MEC_GEOM_RATE_MARGIN times the no-load rate
+     * at the supply limit, supply / kv (U_lim C_u / C_v), capped at 2^30 (16,384 rad/s, where
+     * it cannot act). A motor turns its wheel faster only when something outside drives it;
+     * a count change beyond it in one tick is an encoder glitch (mec_control.h, step 5). */
+    int32_t rate_plaus_q16;
+    int32_t slip_flag_q16;                      /* threshold in use: max(slip_threshold, floor); 0 off */
+    uint32_t period_us;                         /* control period, us */
+    /* Supply saturation (mec_alloc_saturate): sign of n_i, and whether the closed form applies */
+    int32_t null_sign[MEC_WHEELS];              /* -1 where n_i < 0, else 1 */
+    /* 1 when every |n_i| is the same (the symmetric robots: n = (1, -1, -1, 1) / 2): the
+     * saturation's null step then has a closed form (mec_alloc.c) */
+    int32_t null_uniform;
+    /* the rest (an even number of words before kinv_q48: no padding inside the structure) */
+    int32_t cu_q24;                             /* C_u, N m per V (wheel side) */
+    int32_t cv_q24;                             /* C_v, N m s per rad (wheel side) */
+    int32_t inv_cu_q20;                         /* 1 / C_u, V per N m */
+    int32_t kv_q24;                             /* C_v / C_u, V per rad/s */
+    int32_t rad_per_count_q30;                  /* 2 pi / cpr: wheel angle per count, rad */
+    int32_t slip_threshold_q16;                 /* rad/s, the parameter; 0 disables the slip flag */
     int32_t k_q20[MEC_WHEELS][MEC_DOF];         /* K: phi_dot = K nu; |entries| < 512 */
     int32_t kinv_q30[MEC_DOF][MEC_WHEELS];      /* K^+ = (K^T K)^-1 K^T: nu = K^+ phi_dot; |.| < 1 */
     int64_t kinv_q48[MEC_DOF][MEC_WHEELS];      /* K^+ with 48 fractional bits */
@@ -146,37 +175,13 @@ typedef struct mec_geom {
      * m/s^2, rad/s^2), V_q[:, 0:2] (Q11.20 V per m/s^2), V_q[:, 2] (Q5.26 V per (rad/s)^2),
      * and C_v / C_u again (Q7.24 V per rad/s, = kv_q24), so that a wheel is one dot product */
     int32_t ffv_q[MEC_WHEELS][MEC_FFV_COLS];
-    int32_t ffv_fused;                          /* 1 when the fused matrices are in use */
-    int32_t cu_q24;                             /* C_u, N m per V (wheel side) */
-    int32_t cv_q24;                             /* C_v, N m s per rad (wheel side) */
-    int32_t inv_cu_q20;                         /* 1 / C_u, V per N m */
-    int32_t kv_q24;                             /* C_v / C_u, V per rad/s */
-    int32_t supply_q16;                         /* supply limit, V, Q15.16 */
-    int32_t kp_q24;                             /* PI proportional gain, V per rad/s */
-    int32_t ki_dt_q30;                          /* ki * period, V per rad/s per tick */
-    int32_t pi_fast;                            /* 1: kp_q24 < MEC_GEOM_PI_FAST_KP_Q24 and
-                                                 * ki_dt_q30 < MEC_GEOM_PI_FAST_KI_Q30 */
-    int32_t rate_per_count_q16;                 /* 2 pi / (cpr * period): rad/s per count/tick */
-    /* Plausibility limit of a measured wheel rate: MEC_GEOM_RATE_MARGIN times the no-load rate
-     * at the supply limit, supply / kv (U_lim C_u / C_v), capped at 2^30 (16,384 rad/s, where
-     * it cannot act). A motor turns its wheel faster only when something outside drives it;
-     * a count change beyond it in one tick is an encoder glitch (mec_control.h, step 5). */
-    int32_t rate_plaus_q16;
-    int32_t rad_per_count_q30;                  /* 2 pi / cpr: wheel angle per count, rad */
-    int32_t slip_threshold_q16;                 /* rad/s, the parameter; 0 disables the slip flag */
     /* Quantisation floor of the control tick's filtered slip residual (mec_control.h):
      * sum |n_i| rate_per_count / 2^MEC_CTL_SLIP_FLOOR_SHIFT plus 12 units of rounding, the
      * largest |filtered residual| quantised counts of a rigid motion can give. */
     int32_t slip_floor_q16;
-    int32_t slip_flag_q16;                      /* threshold in use: max(slip_threshold, floor); 0 off */
-    uint32_t period_us;                         /* control period, us */
-    /* Supply saturation (mec_alloc_saturate): |n_i|, sign of n_i and 1/(|n_p| + |n_q|). */
+    /* the general robot's saturation: |n_i| and 1/(|n_p| + |n_q|) */
     int32_t null_abs_q30[MEC_WHEELS];
-    int32_t null_neg[MEC_WHEELS];               /* 1 where n_i < 0, else 0 */
     int32_t sat_inv_q24[MEC_WHEELS][MEC_WHEELS];
-    /* 1 when every |n_i| is the same (the symmetric robots: n = (1, -1, -1, 1) / 2): the
-     * saturation's null step then has a closed form (mec_alloc.c) */
-    int32_t null_uniform;
 } mec_geom_t;
 
 /*
