@@ -963,12 +963,15 @@ static void test_tick_then_odometry(void **state)
 
 static void test_pi_law(void **state)
 {
-    static const int32_t gains[][2] = {
-        {20000, 400000},        /* kit profile */
-        {249999, 488000},       /* just below both bounds (2^22 in Q24; 2^19 in Q30 at 1 kHz) */
-        {250000, 488300},       /* just above both */
-        {20000, 488300},        /* one below, one above */
-        {120000000, 1900000000} /* the per-term limits act */
+    /* kp, ki, and the robot: 0 the kit, 1 the general robot (|n_i| differ: the pair search) */
+    static const int32_t gains[][3] = {
+        {20000, 400000, 0},        /* kit profile */
+        {249999, 488000, 0},       /* just below both bounds (2^22 in Q24; 2^19 in Q30 at 1 kHz) */
+        {250000, 488300, 0},       /* just above both */
+        {20000, 488300, 0},        /* one below, one above */
+        {120000000, 1900000000, 0}, /* the per-term limits act */
+        {20000, 400000, 1},        /* the general robot, pi_fast */
+        {250000, 488300, 1}        /* the general robot, pi_general */
     };
     uint64_t rng = 0x0123456789ABCDEFu;
     size_t gi;
@@ -981,11 +984,16 @@ static void test_pi_law(void **state)
         mec_traj_segment_t segs[3];
         uint32_t counts[4];
         int checked = 0;
+        int saturated = 0;
         int limited = 0;
         int held = 0;
         int k, i;
         const int n = make_traj(&start, segs, 1.0, 1.0);
-        robot_kit(&p);
+        if (gains[gi][2] != 0) {
+            robot_general(&p);
+        } else {
+            robot_kit(&p);
+        }
         p.rate_kp_uv_per_rad_s = gains[gi][0];
         p.rate_ki_uv_per_rad = gains[gi][1];
         make_ctl(&ctl, &p, &pl);
@@ -999,6 +1007,7 @@ static void test_pi_law(void **state)
             const int64_t kp = ctl.geom.kp_q24;
             const int64_t ki = ctl.geom.ki_dt_q30;
             int64_t unsat[4], e[4];
+            int32_t sat_in[4];
             uint32_t sat;
             for (i = 0; i < 4; ++i) {
                 /* steps of up to +-2^(2..4) counts (up to 76 rad/s), so that some errors are
@@ -1020,6 +1029,7 @@ static void test_pi_law(void **state)
                 unsat[i] = pterm + ref_round(integ0[i], 8, INT32_MIN, INT32_MAX) + ff;
                 limited |= (pterm == (1 << 29) - 1) || (pterm == -(1 << 29));
                 if (sat == 0u) assert_true(out.volt_q16[i] == unsat[i]);
+                sat_in[i] = (int32_t)unsat[i];
                 if ((sat != 0u) && (((e[i] > 0) && (unsat[i] > 0)) || ((e[i] < 0) && (unsat[i] < 0)))) {
                     assert_int_equal(ctl.integ_q24[i], integ0[i]);
                     held++;
@@ -1029,15 +1039,105 @@ static void test_pi_law(void **state)
                     assert_true(ctl.integ_q24[i] == integ);
                 }
             }
+            if (sat != 0u) {
+                /* the saturated command is mec_alloc_saturate's of the unsaturated one, bit
+                 * for bit, whatever form the tick computes it in */
+                assert_int_equal(mec_alloc_saturate(&ctl.geom, sat_in, ctl.geom.supply_q16), sat);
+                assert_memory_equal(sat_in, out.volt_q16, sizeof sat_in);
+                saturated++;
+            }
             checked++;
         }
         assert_true(checked > 500);
-        print_message("pi law: kp_q24 %ld ki_dt_q30 %ld (pi_fast %d), %d ticks checked, %d integrators held\n",
-                      (long)ctl.geom.kp_q24, (long)ctl.geom.ki_dt_q30, (int)ctl.geom.pi_fast, checked, held);
+        assert_true(saturated > 0);
+        print_message("pi law: %s, kp_q24 %ld ki_dt_q30 %ld (pi_fast %d), %d ticks checked, %d saturated, %d integrators held\n",
+                      (gains[gi][2] != 0) ? "general" : "kit", (long)ctl.geom.kp_q24, (long)ctl.geom.ki_dt_q30,
+                      (int)ctl.geom.pi_fast, checked, saturated, held);
         if (gi == 4) assert_true(limited);
         /* every gain pair saturates some ticks, so both PI forms (pi_fast 1 and 0) are seen
          * holding integrators, not only stepping them */
         assert_true(held > 0);
+    }
+}
+
+/*
+ * The integrator clamp at both limits, through the tick, for both PI forms (pi_fast 1 and 0).
+ * A forward run whose wheels turn twice as fast as the reference (e < 0) drives every
+ * integrator down to -supply: the feedforward, above the supply, keeps the command positive
+ * against the error and the integrator, so no winding test holds it. The same backwards
+ * (e > 0, u < 0) drives them up to +supply. The counts are made from the last tick's
+ * reference rates, so the error stays about -ref.
+ */
+static void test_integrator_limits(void **state)
+{
+    static const int32_t ki_uv_per_rad[] = {400000, 488300}; /* pi_fast 1, then 0 */
+    size_t gi;
+    (void)state;
+    for (gi = 0; gi < sizeof ki_uv_per_rad / sizeof ki_uv_per_rad[0]; ++gi) {
+        mec_robot_params_t p;
+        mec_ctl_t ctl;
+        plant_t pl;
+        mec_traj_point_t start;
+        mec_traj_segment_t segs[4];
+        uint32_t counts[4];
+        double carry[4] = {0, 0, 0, 0};
+        int32_t rate_ref[4] = {0, 0, 0, 0};
+        int phase, k, i;
+        double noload_rad_s, v_um_s;
+        robot_kit(&p);
+        p.rate_ki_uv_per_rad = ki_uv_per_rad[gi];
+        make_ctl(&ctl, &p, &pl);
+        assert_int_equal(ctl.geom.pi_fast, (gi == 0) ? 1 : 0);
+        /* forward at 1.5 times the no-load wheel rate supply / kv (so the feedforward is above
+         * the supply, and twice it, the measured rate, stays inside the plausibility limit of
+         * MEC_GEOM_RATE_MARGIN times the no-load rate): 1.2 s of cruise after 0.2 s of
+         * acceleration, then a reversal to the same speed backwards and 1.8 s of it */
+        noload_rad_s = (double)ctl.geom.supply_q16 / 65536.0 / ((double)ctl.geom.kv_q24 / 16777216.0);
+        v_um_s = 1.5 * noload_rad_s * p.wheel_radius_um;
+        assert_true(2.0 * 1.5 < (double)MEC_GEOM_RATE_MARGIN);
+        memset(&start, 0, sizeof start);
+        memset(segs, 0, sizeof segs);
+        segs[0].duration_us = 200000;
+        segs[0].end.vx_um_s = (int32_t)v_um_s;
+        segs[0].end.x_um = (int32_t)(v_um_s * 0.1);
+        segs[1].duration_us = 1200000;
+        segs[1].end = segs[0].end;
+        segs[1].end.x_um += (int32_t)(v_um_s * 1.2);
+        segs[2].duration_us = 400000;
+        segs[2].end.x_um = segs[1].end.x_um;
+        segs[2].end.vx_um_s = -(int32_t)v_um_s;
+        segs[3].duration_us = 1800000;
+        segs[3].end = segs[2].end;
+        segs[3].end.x_um -= (int32_t)(v_um_s * 1.8);
+        assert_int_equal(mec_control_start(&ctl, &start, segs, 4, NULL), MEC_OK);
+        for (i = 0; i < 4; ++i) counts[i] = ctl.odom.last_counts[i];
+        for (phase = 0; phase < 2; ++phase) {
+            const int32_t lim = ctl.geom.supply_q16 * 256;
+            /* phase 0: the forward cruise; phase 1: the backward run after the reversal */
+            const int ticks = (phase == 0) ? 1400 : 2000;
+            for (k = 0; k < ticks; ++k) {
+                mec_ctl_input_t in;
+                mec_ctl_output_t out;
+                for (i = 0; i < 4; ++i) {
+                    /* twice the reference rate, in counts (rate_per_count rad/s per count) */
+                    carry[i] += 2.0 * rate_ref[i] / ctl.geom.rate_per_count_q16;
+                    counts[i] += (uint32_t)(int32_t)floor(carry[i]);
+                    carry[i] -= floor(carry[i]);
+                    in.enc_counts[i] = (p.encoder_bits == 16) ? (counts[i] & 0xFFFFu) : counts[i];
+                }
+                assert_int_equal(mec_control_cycle(&ctl, &in, &out), MEC_OK);
+                for (i = 0; i < 4; ++i) rate_ref[i] = out.rate_ref_q16[i];
+                if (k == ticks - 1) {
+                    print_message("integrator limits: ki %ld uV/rad, phase %d: integ %ld %ld %ld %ld, limit %ld, "
+                                  "flags 0x%lx\n",
+                                  (long)ki_uv_per_rad[gi], phase, (long)ctl.integ_q24[0], (long)ctl.integ_q24[1],
+                                  (long)ctl.integ_q24[2], (long)ctl.integ_q24[3], (long)lim, (unsigned long)out.flags);
+                    for (i = 0; i < 4; ++i) {
+                        assert_int_equal(ctl.integ_q24[i], (phase == 0) ? -lim : lim);
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -1052,6 +1152,7 @@ int main(void)
         cmocka_unit_test(test_atomic_set_and_start),
         cmocka_unit_test(test_deterministic_and_stop),
         cmocka_unit_test(test_pi_law),
+        cmocka_unit_test(test_integrator_limits),
         cmocka_unit_test(test_tick_then_odometry),
         cmocka_unit_test(test_encoder_plausibility),
         cmocka_unit_test(test_snapshot_matches_tick),

@@ -227,90 +227,124 @@ static inline int winds(int32_t err, int32_t unsat)
 #endif
 }
 
+/* v clamped to [-lim, lim], for 0 < lim <= 100 V in Q24 (< 2^31 - 2^28) and
+ * |v| <= lim + 2^28 (an integrator plus one step): v + lim in [0, 2 lim] is one unsigned
+ * compare (no wrap: 2 lim + 2^28 < 2^32), and the clamp itself, which acts only at the limit,
+ * goes out of the straight path */
 static inline int32_t clamp_integ(int32_t v, int32_t lim)
 {
-    return (v > lim) ? lim : (v < -lim) ? -lim : v;
+#if defined(__GNUC__)
+    if (__builtin_expect((uint32_t)v + (uint32_t)lim > 2u * (uint32_t)lim, 0))
+#else
+    if ((uint32_t)v + (uint32_t)lim > 2u * (uint32_t)lim)
+#endif
+    {
+        return (v > 0) ? lim : -lim;
+    }
+    return v;
 }
 
-/* What pi_fast's pass leaves for step 7: the integrators before the step, and the extremes of
- * w_i = sign(n_i) U_i */
-typedef struct {
-    int32_t held[MEC_WHEELS];
-    int32_t hi;
-    int32_t lo;
-} pi_pass_t;
+/*
+ * Steps 7 and 8 for any gains, the commands in out->volt_q16: when over != 0 (some |U_i|
+ * above the supply) the saturation, mec_alloc_saturate; then each integrator steps unless the
+ * tick saturated and it winds, judged on the command before the saturation. Every product
+ * saturated and clamped. The second half of pi_general, and pi_fast's saturated tick outside
+ * the closed form (whose gains make this step the same bits as integ_step_fast): one copy.
+ */
+static MEC_CTL_NOINLINE uint32_t saturate_integrate(mec_ctl_t *ctl, mec_ctl_output_t *out, uint32_t over)
+{
+    const mec_geom_t *g = &ctl->geom;
+    const int32_t lim = g->supply_q16 * 256;
+    int32_t unsat[MEC_WHEELS];
+    uint32_t sat = 0u;
+    uint32_t flags;
+    int i;
+    if (over != 0u) {
+        sat = saturate(ctl, out, unsat);
+    }
+    flags = sat;
+    for (i = 0; i < MEC_WHEELS; ++i) {
+        const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
+        /* unsat is set whenever sat != 0 */
+        if ((sat != 0u) && winds(e, unsat[i])) {
+            flags |= MEC_CTL_FLAG_INTEG_HELD;
+        } else {
+            const int32_t inc = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->ki_dt_q30, e), 22u), 28u);
+            ctl->integ_q24[i] = clamp_integ(ctl->integ_q24[i] + inc, lim);
+        }
+    }
+    return flags;
+}
 
 /*
- * Step 7 for a symmetric robot (null_uniform), the closed form of mec_alloc_saturate
- * (mec_alloc_null.h) folded into the tick, for max |U_i| = m > supply: one pass over the
- * wheels adds the null step sign(n_i) t to each command and puts back the integrator of each
- * wheel that winds, judged on the command before the step (as sat_fast_general does). The
- * same bits as mec_alloc_saturate and that test. Commands inside
- * +-MEC_ALLOC_NULL_UNIFORM_MAX_Q16.
+ * pi_fast's integrator step of one wheel: integ += round(ki_dt e / 2^22), clamped to the
+ * supply (lim = supply 2^8 in Q24; supply <= 100 V: fits). Gains below
+ * MEC_GEOM_PI_FAST_KI_Q30 make the general path's limit on the step unreachable (|e| < 2^31:
+ * |ki_dt e| / 2^22 < 2^28 - 2^8): the same bits. round(ki_dt e / 2^22) =
+ * round((ki_dt 2^10) e / 2^32) = the high word of one rounded product with
+ * ki_dt_q40 = ki_dt_q30 2^10 (SMMULR on Cortex-M4; ki_dt_q30 < 2^19 here, so it fits).
  */
-static MEC_CTL_NOINLINE uint32_t sat_uniform(mec_ctl_t *ctl, mec_ctl_output_t *out, const pi_pass_t *pass,
-                                             int32_t m)
+static inline int32_t integ_step_fast(int32_t integ, int32_t e, int32_t ki_dt_q40, int32_t lim)
 {
-    const int32_t *sign = ctl->geom.null_sign;
-    int32_t *integ = ctl->integ_q24;
-    int32_t m_after = m;
-    const int32_t t = mec_alloc_null_uniform_step(pass->hi, pass->lo, &m_after);
-    uint32_t flags = (t != 0) ? MEC_CTL_FLAG_SAT_NULL : 0u;
+    return clamp_integ(integ + mec_ctl_mulr_tick(ki_dt_q40, e, 32u), lim);
+}
+
+/*
+ * Steps 7 and 8 of pi_fast on a saturated tick (max |U_i| = m > supply): the saturation,
+ * then each integrator steps unless it winds, judged on the command before the saturation.
+ * For a symmetric robot (null_uniform) and commands inside +-MEC_ALLOC_NULL_UNIFORM_MAX_Q16
+ * the closed form of mec_alloc_saturate (mec_alloc_null.h) from the extremes hi, lo of
+ * w_i = sign(n_i) U_i that pi_fast found, in one pass over the wheels with the winding test
+ * and the step; otherwise saturate_integrate. The same bits either way.
+ */
+static MEC_CTL_NOINLINE uint32_t sat_fast(mec_ctl_t *ctl, mec_ctl_output_t *out, int32_t hi, int32_t lo,
+                                          int32_t m)
+{
+    const mec_geom_t *g = &ctl->geom;
+    /* read once: the integrator stores below could alias them for the compiler */
+    const int32_t ki_dt_q40 = g->ki_dt_q30 * 1024;
+    const int32_t lim = g->supply_q16 * 256;
+    int32_t t;
+    uint32_t flags;
     int i;
+    if ((g->null_uniform == 0) || (m > MEC_ALLOC_NULL_UNIFORM_MAX_Q16)) {
+        return saturate_integrate(ctl, out, 1u);
+    }
+    t = mec_alloc_null_uniform_step(hi, lo, &m);
+    flags = (t != 0) ? MEC_CTL_FLAG_SAT_NULL : 0u;
     MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; ++i) {
         const int32_t u = out->volt_q16[i];
-        out->volt_q16[i] = u + t * sign[i];
-        if (winds(out->rate_ref_q16[i] - out->rate_meas_q16[i], u)) {
-            integ[i] = pass->held[i];
+        const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
+        out->volt_q16[i] = u + t * g->null_sign[i];
+        if (winds(e, u)) {
             flags |= MEC_CTL_FLAG_INTEG_HELD;
+        } else {
+            ctl->integ_q24[i] = integ_step_fast(ctl->integ_q24[i], e, ki_dt_q40, lim);
         }
     }
-    if (m_after > ctl->geom.supply_q16) {
-        mec_alloc_scale_to_limit(out->volt_q16, m_after, ctl->geom.supply_q16);
+    if (m > g->supply_q16) {
+        mec_alloc_scale_to_limit(out->volt_q16, m, g->supply_q16);
         flags |= MEC_CTL_FLAG_SAT_SCALED;
     }
     ctl->sat_ticks += 1u;
     return flags;
 }
 
-/* Step 7 of pi_fast for the other robots, or commands beyond the closed form's domain:
- * mec_alloc_saturate, then the integrators of the wheels that wind put back. */
-static MEC_CTL_NOINLINE uint32_t sat_fast_general(mec_ctl_t *ctl, mec_ctl_output_t *out,
-                                                  const int32_t held[MEC_WHEELS])
-{
-    int32_t unsat[MEC_WHEELS];
-    uint32_t flags = saturate(ctl, out, unsat);
-    int i;
-    if (flags != 0u) {
-        for (i = 0; i < MEC_WHEELS; ++i) {
-            if (winds(out->rate_ref_q16[i] - out->rate_meas_q16[i], unsat[i])) {
-                ctl->integ_q24[i] = held[i];
-                flags |= MEC_CTL_FLAG_INTEG_HELD;
-            }
-        }
-    }
-    return flags;
-}
-
 /*
  * Gains below MEC_GEOM_PI_FAST_* make the per-term limits of the general path unreachable
- * (|e| < 2^31: |kp e| / 2^24 < 2^29 - 2^7 and |ki_dt e| / 2^22 < 2^28 - 2^8), so this form drops
- * them and gives the same bits. One pass per wheel computes the command, the extremes of
- * sign(n_i) U_i (max |U_i| is the saturation test, and the symmetric robot's null step needs
- * nothing more) and steps the integrator; a saturated tick then puts back the integrators that
- * would wind, which is the conditional integration of pi_general.
+ * (|e| < 2^31: |kp e| / 2^24 < 2^29 - 2^7), so this form drops them and gives the same bits.
+ * The first pass computes the commands and the extremes of sign(n_i) U_i: max |U_i| is the
+ * saturation test, and the symmetric robot's null step needs nothing more. The integrators
+ * step after it, in a second pass, or in sat_fast's when the tick saturates: the conditional
+ * integration of pi_general.
  */
 static inline uint32_t pi_fast(mec_ctl_t *ctl, mec_ctl_output_t *out)
 {
     const mec_geom_t *g = &ctl->geom;
-    const int32_t lim = g->supply_q16 * 256; /* supply <= 100 V: fits */
-    /* round(kp e / 2^24) = round((kp 2^8) e / 2^32) and round(ki_dt e / 2^22) =
-     * round((ki_dt 2^10) e / 2^32): the high word of one rounded product (SMMULR on
-     * Cortex-M4); kp_q24 < 2^22 and ki_dt_q30 < 2^19 here, so both scaled gains fit */
+    /* round(kp e / 2^24) = round((kp 2^8) e / 2^32): the high word of one rounded product
+     * (SMMULR on Cortex-M4); kp_q24 < 2^22 here, so the scaled gain fits */
     const int32_t kp_q32 = g->kp_q24 * 256;
-    const int32_t ki_dt_q40 = g->ki_dt_q30 * 1024;
-    pi_pass_t pass;
     int32_t hi = INT32_MIN;
     int32_t lo = INT32_MAX;
     int32_t m;
@@ -318,26 +352,27 @@ static inline uint32_t pi_fast(mec_ctl_t *ctl, mec_ctl_output_t *out)
     MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; ++i) {
         const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
-        const int32_t integ = ctl->integ_q24[i];
         const int32_t u =
-            mec_ctl_mulr_tick(kp_q32, e, 32u) + mec_ctl_rshr_s32_inside(integ, 8u) + out->volt_ff_q16[i];
+            mec_ctl_mulr_tick(kp_q32, e, 32u) + mec_ctl_rshr_s32_inside(ctl->integ_q24[i], 8u) + out->volt_ff_q16[i];
         const int32_t w = u * g->null_sign[i]; /* |u| < 2^31 - 2^23 */
         out->volt_q16[i] = u;
         hi = (w > hi) ? w : hi;
         lo = (w < lo) ? w : lo;
-        pass.held[i] = integ;
-        ctl->integ_q24[i] = clamp_integ(integ + mec_ctl_mulr_tick(ki_dt_q40, e, 32u), lim);
     }
     m = (hi > -lo) ? hi : -lo; /* |U_i| < 2^31 - 2^23: no overflow */
-    if (m <= g->supply_q16) {
-        return 0u;
+    if (m > g->supply_q16) {
+        return sat_fast(ctl, out, hi, lo, m);
     }
-    if ((g->null_uniform != 0) && (hi <= MEC_ALLOC_NULL_UNIFORM_MAX_Q16) && (lo >= -MEC_ALLOC_NULL_UNIFORM_MAX_Q16)) {
-        pass.hi = hi;
-        pass.lo = lo;
-        return sat_uniform(ctl, out, &pass, m);
+    {
+        const int32_t ki_dt_q40 = g->ki_dt_q30 * 1024;
+        const int32_t lim = g->supply_q16 * 256;
+        MEC_CTL_UNROLL_WHEELS
+        for (i = 0; i < MEC_WHEELS; ++i) {
+            ctl->integ_q24[i] =
+                integ_step_fast(ctl->integ_q24[i], out->rate_ref_q16[i] - out->rate_meas_q16[i], ki_dt_q40, lim);
+        }
     }
-    return sat_fast_general(ctl, out, pass.held);
+    return 0u;
 }
 
 /* Any gains mec_geom_compute accepts: every product saturated and clamped. */
@@ -345,35 +380,16 @@ static uint32_t pi_general(mec_ctl_t *ctl, mec_ctl_output_t *out)
 {
     const mec_geom_t *g = &ctl->geom;
     const uint32_t supply = (uint32_t)g->supply_q16;
-    const int32_t lim = g->supply_q16 * 256;
-    int32_t err[MEC_WHEELS];
-    int32_t unsat[MEC_WHEELS];
     uint32_t over = 0u;
-    uint32_t flags = 0u;
-    uint32_t sat = 0u;
     int i;
     for (i = 0; i < MEC_WHEELS; ++i) {
         const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
         const int32_t p = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->kp_q24, e), 24u), 29u);
         const int32_t u = p + mec_ctl_rshr_s32(ctl->integ_q24[i], 8u) + out->volt_ff_q16[i];
-        err[i] = e;
         out->volt_q16[i] = u;
         over |= ((uint32_t)u + supply > 2u * supply) ? 1u : 0u;
     }
-    if (over != 0u) {
-        sat = saturate(ctl, out, unsat);
-        flags = sat;
-    }
-    for (i = 0; i < MEC_WHEELS; ++i) {
-        /* unsat is set whenever sat != 0 */
-        if ((sat != 0u) && winds(err[i], unsat[i])) {
-            flags |= MEC_CTL_FLAG_INTEG_HELD;
-        } else {
-            const int32_t inc = mec_ctl_clamp_bits(mec_ctl_rshr32_sat(mec_ctl_mul64(g->ki_dt_q30, err[i]), 22u), 28u);
-            ctl->integ_q24[i] = clamp_integ(ctl->integ_q24[i] + inc, lim);
-        }
-    }
-    return flags;
+    return saturate_integrate(ctl, out, over);
 }
 
 /* The slip residual n . rate_meas in Q16 rad/s (|.| <= 2 2^30 2^30: fits), rounded and clamped

@@ -46,10 +46,13 @@
 
 /* Before a function of the tick that runs only for rare inputs (the supply saturation's pair
  * search: a robot whose |n_i| differ, on a saturated tick, or a command beyond 16384 V; the
- * rotation of a reference beyond 32 m/s): never inlined, so that the board images carry one
- * copy, and marked cold there (MEC_CORE_SETUP_FOR_SIZE). The benchmark images count it at
+ * rotation of a reference beyond 32 m/s; a segment switch): never inlined, so that the board
+ * images carry one copy, and there (MEC_CORE_SETUP_FOR_SIZE) cold and optimised for size
+ * (gcc: "cold" alone keeps most of -O2's code growth). The benchmark images count it at
  * -O2. */
-#if defined(__GNUC__) && defined(MEC_CORE_SETUP_FOR_SIZE)
+#if defined(__GNUC__) && !defined(__clang__) && defined(MEC_CORE_SETUP_FOR_SIZE)
+#define MEC_RARE_FN __attribute__((cold, noinline, optimize("Os")))
+#elif defined(__GNUC__) && defined(MEC_CORE_SETUP_FOR_SIZE)
 #define MEC_RARE_FN __attribute__((cold, noinline))
 #elif defined(__GNUC__)
 #define MEC_RARE_FN __attribute__((noinline))

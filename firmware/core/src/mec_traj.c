@@ -399,13 +399,10 @@ uint32_t mec_traj_finished(const mec_traj_t *traj)
 
 /*
  * The rest of mec_traj_advance: the finished state, and the segment switches from
- * e = elapsed + dt at or past the end of the active segment. Out of line, so that the common
- * step (no switch) keeps a short prologue.
+ * e = elapsed + dt at or past the end of the active segment. Out of line (MEC_RARE_FN), so
+ * that the common step (no switch) keeps a short prologue.
  */
-#if defined(__GNUC__)
-__attribute__((noinline))
-#endif
-static uint32_t advance_switch(mec_traj_t *traj, uint64_t e)
+static MEC_RARE_FN uint32_t advance_switch(mec_traj_t *traj, uint64_t e)
 {
     if (traj->index >= traj->count) {
         return 1u;
@@ -908,7 +905,7 @@ static TRAJ_ALWAYS_INLINE void eval_motion(const mec_traj_coef_t *c, const tpoin
 }
 
 /* the whole reference at t: positions (Q32 m) and the motion part */
-static void eval_full(const mec_traj_coef_t *c, const tpoint_t *t, mec_traj_ref_t *ref)
+MEC_SETUP_FN static void eval_full(const mec_traj_coef_t *c, const tpoint_t *t, mec_traj_ref_t *ref)
 {
     mec_traj_motion_t m;
     eval_motion(c, t, &m);
@@ -940,7 +937,7 @@ void mec_traj_eval_motion(const mec_traj_t *traj, mec_traj_motion_t *motion)
     eval_motion(c, &t, motion);
 }
 
-mec_status_t mec_traj_eval_at(const mec_traj_t *traj, uint32_t index, uint32_t elapsed_us, mec_traj_ref_t *ref)
+MEC_SETUP_FN mec_status_t mec_traj_eval_at(const mec_traj_t *traj, uint32_t index, uint32_t elapsed_us, mec_traj_ref_t *ref)
 {
     const mec_traj_coef_t *c;
     mec_traj_coef_t tmp;
