@@ -33,7 +33,7 @@ def test_tick_counts_and_segment_switches() -> None:
     # motor-law stages only for a geometry without the fused matrices); the flat profile of a
     # steady period (the harness's own bench_tick left out) adds up to the tick and the
     # odometry step.
-    conditional = {"mec_alloc_saturate", "mec_alloc_torques", "mec_alloc_voltages"}
+    conditional = {"sat_fast", "mec_alloc_saturate", "mec_alloc_torques", "mec_alloc_voltages"}
     assert len(stats.odom) == ticks and all(0 < o for o in stats.odom)
     for name, counts in stats.stages.items():
         within = stats.odom if name == "mec_odom_update" else stats.counts

@@ -72,9 +72,12 @@ TICK_HZ = 1000
 FLOAT_TICK = "ft_tick"
 FLOAT_ODOM = "ft_odometry_step"
 #: Functions whose inclusive counts make the per-stage breakdown (those present in the image).
+#: sat_fast is the tick's saturated step (the symmetric robot's closed form with the
+#: conditional integration, mec_control.c); mec_alloc_saturate runs there only for the
+#: general robot and for pi_general.
 FIXED_STAGES = ("mec_traj_eval_motion", "mec_traj_advance", "mec_sincos", "mec_kin_inverse",
-                "mec_alloc_ff_voltages", "mec_alloc_torques", "mec_alloc_voltages", "mec_alloc_saturate",
-                "mec_odom_update")
+                "mec_alloc_ff_voltages", "mec_alloc_torques", "mec_alloc_voltages", "sat_fast",
+                "mec_alloc_saturate", "mec_odom_update")
 FLOAT_STAGES = ("ft_traj_eval", "ft_traj_advance", "ft_kin_inverse", "ft_alloc", "ft_saturate",
                 "ft_odometry")
 #: One tick per millisecond of the benchmark trajectory (the kit profile runs at 1 kHz).
