@@ -332,6 +332,86 @@ static MEC_CTL_NOINLINE uint32_t sat_fast(mec_ctl_t *ctl, mec_ctl_output_t *out,
 }
 
 /*
+ * pi_fast's first pass on Cortex-M4 with gcc: the four wheels in one block of assembly, two
+ * wheels per LDRD of each array, the C loop's operations one for one: e = ref - meas,
+ * U = SMMULR(kp 2^8, e) (round(kp e / 2^24)) + ASR(integ + 2^7, 8) (the integrator rounded to
+ * Q16) + ff, w = U sign(n_i) (MUL), then the extremes of w, the first pair ordered by one
+ * compare. 56 instructions where gcc's code for the C loop takes about 99 (it runs out of
+ * registers and spills). The same bits: tests/cross/test_arm_bitexact.py compares the M4 image
+ * with the host build, saturated ticks included.
+ */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__thumb2__) && defined(__ARM_FEATURE_DSP)
+#define MEC_CTL_PI_ASM 1
+/* one pair of wheels: k the pair's byte offset (0 or 8) in each array */
+#define MEC_CTL_PI_PAIR(k)                                                                                   \
+    "ldrd %[a0], %[a1], [%[out], #" #k " + 32]\n\t"                                                          \
+    "ldrd %[b0], %[b1], [%[out], #" #k " + 48]\n\t"                                                          \
+    "sub %[a0], %[a0], %[b0]\n\t"                                                                           \
+    "sub %[a1], %[a1], %[b1]\n\t"                                                                           \
+    "ldrd %[b0], %[b1], [%[integ], #" #k "]\n\t"                                                             \
+    "add %[b0], %[b0], #128\n\t"                                                                            \
+    "add %[b1], %[b1], #128\n\t"                                                                            \
+    "smmulr %[a0], %[kp], %[a0]\n\t"                                                                        \
+    "smmulr %[a1], %[kp], %[a1]\n\t"                                                                        \
+    "add %[a0], %[a0], %[b0], asr #8\n\t"                                                                   \
+    "add %[a1], %[a1], %[b1], asr #8\n\t"                                                                   \
+    "ldrd %[b0], %[b1], [%[out], #" #k " + 16]\n\t"                                                          \
+    "add %[a0], %[a0], %[b0]\n\t"                                                                           \
+    "add %[a1], %[a1], %[b1]\n\t"                                                                           \
+    "strd %[a0], %[a1], [%[out], #" #k "]\n\t"                                                               \
+    "ldrd %[b0], %[b1], [%[sign], #" #k "]\n\t"                                                              \
+    "mul %[b0], %[b0], %[a0]\n\t"                                                                           \
+    "mul %[b1], %[b1], %[a1]\n\t"
+
+typedef char mec_ctl_pi_asm_layout[(offsetof(mec_ctl_output_t, volt_q16) == 0 &&
+                                    offsetof(mec_ctl_output_t, volt_ff_q16) == 16 &&
+                                    offsetof(mec_ctl_output_t, rate_ref_q16) == 32 &&
+                                    offsetof(mec_ctl_output_t, rate_meas_q16) == 48)
+                                       ? 1
+                                       : -1];
+
+static inline void pi_first_pass_asm(mec_ctl_t *ctl, mec_ctl_output_t *out, int32_t kp_q32, int32_t *hi,
+                                     int32_t *lo)
+{
+    int32_t a0;
+    int32_t a1;
+    int32_t b0;
+    int32_t b1;
+    int32_t h;
+    int32_t l;
+    __asm__(MEC_CTL_PI_PAIR(0)
+            "cmp %[b0], %[b1]\n\t"
+            "itete ge\n\t"
+            "movge %[h], %[b0]\n\t"
+            "movlt %[h], %[b1]\n\t"
+            "movge %[l], %[b1]\n\t"
+            "movlt %[l], %[b0]\n\t"
+            MEC_CTL_PI_PAIR(8)
+            "cmp %[b0], %[h]\n\t"
+            "it gt\n\t"
+            "movgt %[h], %[b0]\n\t"
+            "cmp %[b0], %[l]\n\t"
+            "it lt\n\t"
+            "movlt %[l], %[b0]\n\t"
+            "cmp %[b1], %[h]\n\t"
+            "it gt\n\t"
+            "movgt %[h], %[b1]\n\t"
+            "cmp %[b1], %[l]\n\t"
+            "it lt\n\t"
+            "movlt %[l], %[b1]\n\t"
+            : [a0] "=&r"(a0), [a1] "=&r"(a1), [b0] "=&r"(b0), [b1] "=&r"(b1), [h] "=&r"(h), [l] "=&r"(l),
+              "=m"(*(int32_t(*)[MEC_WHEELS])out->volt_q16)
+            : [out] "r"(out), [integ] "r"(ctl->integ_q24), [sign] "r"(ctl->geom.null_sign), [kp] "r"(kp_q32),
+              "m"(*(const int32_t(*)[3 * MEC_WHEELS])out->volt_ff_q16), "m"(ctl->integ_q24), "m"(ctl->geom.null_sign)
+            : "cc");
+    *hi = h;
+    *lo = l;
+}
+#else
+#define MEC_CTL_PI_ASM 0
+#endif
+
+/*
  * Gains below MEC_GEOM_PI_FAST_* make the per-term limits of the general path unreachable
  * (|e| < 2^31: |kp e| / 2^24 < 2^29 - 2^7), so this form drops them and gives the same bits.
  * The first pass computes the commands and the extremes of sign(n_i) U_i: max |U_i| is the
@@ -345,10 +425,15 @@ static inline uint32_t pi_fast(mec_ctl_t *ctl, mec_ctl_output_t *out)
     /* round(kp e / 2^24) = round((kp 2^8) e / 2^32): the high word of one rounded product
      * (SMMULR on Cortex-M4); kp_q24 < 2^22 here, so the scaled gain fits */
     const int32_t kp_q32 = g->kp_q24 * 256;
-    int32_t hi = INT32_MIN;
-    int32_t lo = INT32_MAX;
+    int32_t hi;
+    int32_t lo;
     int32_t m;
     int i;
+#if MEC_CTL_PI_ASM
+    pi_first_pass_asm(ctl, out, kp_q32, &hi, &lo);
+#else
+    hi = INT32_MIN;
+    lo = INT32_MAX;
     MEC_CTL_UNROLL_WHEELS
     for (i = 0; i < MEC_WHEELS; ++i) {
         const int32_t e = out->rate_ref_q16[i] - out->rate_meas_q16[i];
@@ -359,6 +444,7 @@ static inline uint32_t pi_fast(mec_ctl_t *ctl, mec_ctl_output_t *out)
         hi = (w > hi) ? w : hi;
         lo = (w < lo) ? w : lo;
     }
+#endif
     m = (hi > -lo) ? hi : -lo; /* |U_i| < 2^31 - 2^23: no overflow */
     if (m > g->supply_q16) {
         return sat_fast(ctl, out, hi, lo, m);
