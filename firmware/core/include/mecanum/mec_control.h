@@ -196,7 +196,7 @@ void mec_control_stop(mec_ctl_t *ctl);
  * voltages may be applied as soon as it returns; mec_control_odometry zeroes them only when it
  * refuses the step, which needs a displacement of more than 0.5 m in one period.
  * Cost: constant except at a segment switch (one segment computation); one sin/cos and, only
- * when saturated, one 64/32 division. Measured:
+ * when the null step leaves a saturated command above the limit, one 64/32 division. Measured:
  * docs/firmware-core.md, "Cost of one tick"; a segment switch adds about 55,000 instructions
  * (M3/M4) and 230,000 (M0+) unless the trajectory was started with mec_control_start_cached.
  * May be called from the timer interrupt, provided nothing else uses *ctl meanwhile.
