@@ -336,8 +336,8 @@ static MEC_CTL_NOINLINE uint32_t sat_fast(mec_ctl_t *ctl, mec_ctl_output_t *out,
  * wheels per LDRD of each array, the C loop's operations one for one: e = ref - meas,
  * U = SMMULR(kp 2^8, e) (round(kp e / 2^24)) + ASR(integ + 2^7, 8) (the integrator rounded to
  * Q16) + ff, w = U sign(n_i) (MUL), then the extremes of w, the first pair ordered by one
- * compare. 56 instructions where gcc's code for the C loop takes about 99 (it runs out of
- * registers and spills). The same bits: tests/cross/test_arm_bitexact.py compares the M4 image
+ * compare. 56 instructions; gcc's code for the C loop took about 99 in a profile (it runs out
+ * of registers and spills), and the M4 tick's median went 592 -> 572 (make bench). The same bits: tests/cross/test_arm_bitexact.py compares the M4 image
  * with the host build, saturated ticks included.
  */
 #if defined(__GNUC__) && !defined(__clang__) && defined(__thumb2__) && defined(__ARM_FEATURE_DSP)
